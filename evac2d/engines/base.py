@@ -1,0 +1,105 @@
+"""The engine interface and the snapshot type shared by both engines.
+
+Coordinates: the world frame is in metres with ``x`` to the right along
+columns and ``y`` downward along rows, origin at the map's top-left corner.
+The centre of cell ``(row, col)`` is at ``((col + 0.5) * cell, (row + 0.5) * cell)``.
+Grid and physics snapshots use the same frame, so observations, metrics and
+frames are computed the same way for both modes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from evac2d.config import ScenarioConfig
+from evac2d.maps import GridMap
+
+# Cell codes of the paper (also the ``paper`` observation encoding).
+EMPTY, WALL, HUMAN, ROBOT, EXIT = 0, 1, 2, 3, 4
+
+# The 9 discrete actions, in the paper's order, as (d_row, d_col).
+ACTION_OFFSETS: tuple[tuple[int, int], ...] = (
+    (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (0, 0),
+)
+ACTION_NAMES = ("UP", "UP_RIGHT", "RIGHT", "DOWN_RIGHT", "DOWN", "DOWN_LEFT", "LEFT", "UP_LEFT", "STAY")
+N_ACTIONS = len(ACTION_OFFSETS)
+STAY = 8
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A read-only view of an engine's state after a step.
+
+    Arrays are copies; changing them does not change the engine.
+
+    Attributes:
+        mode: ``"grid"`` or ``"physics"``.
+        grid_map: The episode's map (with the episode's doors).
+        round: Decision steps (rounds) completed.
+        turn: Robot turns counted toward ``max_cycles``.
+        time_s: Simulated time in seconds (grid: rounds times the time a human
+            at free speed needs for one cell).
+        robot_xy: ``(n_robots, 2)`` positions in metres (last position if exited).
+        robot_inside: ``(n_robots,)`` True while the robot is in the building.
+        robot_heading: ``(n_robots, 2)`` unit direction of the last move, zero if it stood still.
+        human_xy: ``(n_humans, 2)`` positions in metres.
+        human_inside: ``(n_humans,)`` True while the human is in the building.
+        human_heading: ``(n_humans, 2)`` unit direction of the last move, zero if still.
+        human_target_xy: ``(n_humans, 2)`` position of the target each human
+            follows (exit cell or robot), NaN without a target.
+        human_exit_round: ``(n_humans,)`` round in which each human exited, -1 if not.
+        robot_radius_m: Body radius of robots (grid: half a cell).
+        human_radius_m: Body radius of humans (grid: half a cell).
+        vision_m: Human vision radius in metres.
+    """
+
+    mode: str
+    grid_map: GridMap
+    round: int
+    turn: int
+    time_s: float
+    robot_xy: np.ndarray
+    robot_inside: np.ndarray
+    robot_heading: np.ndarray
+    human_xy: np.ndarray
+    human_inside: np.ndarray
+    human_heading: np.ndarray
+    human_target_xy: np.ndarray
+    human_exit_round: np.ndarray
+    robot_radius_m: float
+    human_radius_m: float
+    vision_m: float
+
+    @property
+    def humans_exited(self) -> int:
+        """Number of humans that have left the building."""
+        return int((~self.human_inside).sum())
+
+    @property
+    def robots_inside(self) -> int:
+        """Number of robots still in the building."""
+        return int(self.robot_inside.sum())
+
+
+class Engine(Protocol):
+    """What both engines offer to envs, metrics and rendering."""
+
+    config: ScenarioConfig
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start a new episode; every random draw comes from ``rng``."""
+
+    def snapshot(self) -> Snapshot:
+        """A read-only view of the current state."""
+
+    def code_grid(self) -> np.ndarray:
+        """The paper's ``(rows, cols)`` uint8 grid of cell codes (a copy)."""
+
+
+def cell_centres_m(cells: np.ndarray, cell_size_m: float) -> np.ndarray:
+    """Centres in metres ``(x, y)`` of ``(row, col)`` cells, shape ``(n, 2)``."""
+    cells = np.asarray(cells, dtype=float).reshape(-1, 2)
+    return np.stack([(cells[:, 1] + 0.5) * cell_size_m, (cells[:, 0] + 0.5) * cell_size_m], axis=1)
