@@ -258,7 +258,7 @@ class FrameRenderer:
         moving = np.linalg.norm(headings, axis=1) > 1e-9
         tips = centres + headings * (0.9 * radii)[:, None]
         self._heading_artist.set_segments(np.stack([centres[moving], tips[moving]], axis=1))
-        self._heading_artist.set_linewidth(max(1.0, 0.12 * min(robot_r, human_r) * self._m_to_pt))
+        self._heading_artist.set_linewidth(max(1.0, 0.18 * min(robot_r, human_r) * self._m_to_pt))
         self._still_artist.set_data(centres[~moving, 0], centres[~moving, 1])
         self._still_artist.set_markersize(max(2.0, 0.5 * min(robot_r, human_r) * self._m_to_pt))
 

@@ -1,0 +1,331 @@
+"""Static geometry of the physics mode: wall segments, exit sensors, door lines.
+
+The map's walls become static pymunk segments along the wall boundary, the
+edges between wall cells and non-wall cells. The outside of the map counts as
+wall, so an exit cell is a pocket one cell deep, closed at the map's outer
+edge: a body walking through a door reaches the exit cell (and is counted as
+exited) long before it could touch that closing segment.
+
+Each straight run of boundary edges is one segment. The segments have a
+radius (thick walls do not let a body tunnel through under crowd pressure)
+and their axis lies ``radius`` inside the wall, so the capsule's surface is
+flush with the cell boundary: walkable widths are exactly those of the grid.
+
+Everything here depends only on the map (with the episode's doors) and the
+radii, so a :class:`WorldGeometry` is built once per door layout and reused
+across episodes; :func:`build_space` makes a fresh pymunk space from it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+
+from evac2d.maps import GridMap
+
+# Collision types (pymunk ``Shape.collision_type``).
+WALL_TYPE, ROBOT_TYPE, HUMAN_TYPE, EXIT_TYPE = 1, 2, 3, 4
+# Categories of the shape filters; line-of-sight queries see walls only.
+WALL_CATEGORY, ROBOT_CATEGORY, HUMAN_CATEGORY, EXIT_CATEGORY = 1, 2, 4, 8
+WALL_FILTER = pymunk.ShapeFilter(categories=WALL_CATEGORY)
+ROBOT_FILTER = pymunk.ShapeFilter(categories=ROBOT_CATEGORY)
+HUMAN_FILTER = pymunk.ShapeFilter(categories=HUMAN_CATEGORY)
+EXIT_FILTER = pymunk.ShapeFilter(categories=EXIT_CATEGORY, mask=ROBOT_CATEGORY | HUMAN_CATEGORY)
+WALLS_ONLY = pymunk.ShapeFilter(mask=WALL_CATEGORY)
+"""Query filter that hits wall shapes only (line of sight)."""
+
+WALL_RADIUS_M = 0.05
+"""Radius of the wall segments (capped at a quarter cell for small cells)."""
+
+# Directions on the lattice of cell corners, (dx, dy) with y downward.
+_EAST, _SOUTH, _WEST, _NORTH = (1, 0), (0, 1), (-1, 0), (0, -1)
+
+
+@dataclass(frozen=True, eq=False)
+class WorldGeometry:
+    """The static world of one door layout, in metres.
+
+    Attributes:
+        grid_map: The map with the episode's doors.
+        wall_segments: ``(n, 2, 2)`` segment end points ``[[ax, ay], [bx, by]]``.
+        wall_radius_m: Radius of every wall segment.
+        exit_boxes: ``(m, 4)`` sensor boxes ``[x0, y0, x1, y1]``, one per straight run of exit cells.
+        door_lines: ``(k, 2, 2)`` the door openings, each a segment on the
+            boundary between exit cells and floor, shortened at both ends by
+            the human radius (a body's centre can reach every point of it).
+        door_normals: ``(k, 2)`` unit normals of the door lines, pointing out of the building.
+        door_of_line: ``(k,)`` index of the door (exit group) each line belongs to.
+        exit_los: ``(k, rows, cols)`` True where the centre of the cell sees the
+            nearest point of door line ``k`` (the exit visibility raster).
+        exit_centres: ``(e, 2)`` centres of the exit cells (for the goal reward).
+    """
+
+    grid_map: GridMap
+    wall_segments: np.ndarray
+    wall_radius_m: float
+    exit_boxes: np.ndarray
+    door_lines: np.ndarray
+    door_normals: np.ndarray
+    door_of_line: np.ndarray
+    exit_los: np.ndarray
+    exit_centres: np.ndarray
+
+    @classmethod
+    def build(cls, grid_map: GridMap, human_radius_m: float) -> WorldGeometry:
+        """Compute the geometry of ``grid_map`` (walls, sensors, doors, visibility)."""
+        cell = grid_map.cell_size_m
+        radius = min(WALL_RADIUS_M, 0.25 * cell)
+        segments = wall_segments(grid_map.walls, cell, radius)
+        lines, normals, door_of_line = door_lines(grid_map, human_radius_m)
+        exit_centres = np.array([((c + 0.5) * cell, (r + 0.5) * cell) for r, c in grid_map.exit_cells],
+                                dtype=float).reshape(-1, 2)
+        geometry = cls(
+            grid_map=grid_map, wall_segments=segments, wall_radius_m=radius,
+            exit_boxes=exit_boxes(grid_map), door_lines=lines, door_normals=normals,
+            door_of_line=door_of_line,
+            exit_los=np.zeros((len(lines), *grid_map.shape), dtype=bool), exit_centres=exit_centres,
+        )
+        space = pymunk.Space()
+        add_static_shapes(space, geometry)
+        object.__setattr__(geometry, "exit_los", _exit_visibility(space, geometry))
+        for array in (segments, geometry.exit_boxes, lines, normals, door_of_line, geometry.exit_los,
+                      exit_centres):
+            array.setflags(write=False)
+        return geometry
+
+
+def wall_segments(walls: np.ndarray, cell_size_m: float, radius_m: float) -> np.ndarray:
+    """Straight runs of the wall boundary as thick segments flush with the cells.
+
+    The boundary edges between wall (or outside) and non-wall cells are traced
+    into closed loops around the non-wall region, collinear edges merged; the
+    loop's corners are then moved ``radius_m`` into the wall along both edge
+    normals, so a capsule of that radius on each run has its surface exactly on
+    the cell boundary. Where two wall cells touch only at a corner the loop
+    passes between them, and their capsules touch at that point (closed).
+
+    Args:
+        walls: ``(rows, cols)`` True on wall cells.
+        cell_size_m: Side of a cell.
+        radius_m: Capsule radius.
+
+    Returns:
+        ``(n, 2, 2)`` segment end points in metres.
+    """
+    rows, cols = walls.shape
+    solid = np.ones((rows + 2, cols + 2), dtype=bool)
+    solid[1:-1, 1:-1] = walls
+    outgoing: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    # Edges run clockwise on screen around each free cell; the wall is on the left-hand normal.
+    for r, c in zip(*np.nonzero(~walls)):
+        r, c = int(r), int(c)
+        x, y = c, r
+        sides = (
+            (solid[r, c + 1], (x, y), _EAST),          # wall above
+            (solid[r + 1, c + 2], (x + 1, y), _SOUTH),  # wall right
+            (solid[r + 2, c + 1], (x + 1, y + 1), _WEST),  # wall below
+            (solid[r + 1, c], (x, y + 1), _NORTH),     # wall left
+        )
+        for is_wall, start, direction in sides:
+            if is_wall:
+                outgoing.setdefault(start, []).append(direction)
+    segments: list[tuple[tuple[float, float], tuple[float, float]]] = []
+    while outgoing:
+        loop = _trace_loop(outgoing)
+        segments.extend(_offset_loop(loop, cell_size_m, radius_m))
+    return np.array(segments, dtype=float).reshape(-1, 2, 2)
+
+
+def _trace_loop(outgoing: dict[tuple[int, int], list[tuple[int, int]]]) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """Pop one closed loop of edges; returns its corners as (vertex, direction leaving it)."""
+    start = min(outgoing)
+    vertex = start
+    d_in: tuple[int, int] | None = None
+    edges: list[tuple[tuple[int, int], tuple[int, int]]] = []
+    while True:
+        options = outgoing[vertex]
+        direction = options[0]
+        if d_in is not None and len(options) > 1:
+            # Saddle point: turn left, so the loop passes between the two wall cells.
+            left = (d_in[1], -d_in[0])
+            if left in options:
+                direction = left
+        options.remove(direction)
+        if not options:
+            del outgoing[vertex]
+        edges.append((vertex, direction))
+        vertex = (vertex[0] + direction[0], vertex[1] + direction[1])
+        d_in = direction
+        if vertex == start:
+            break
+    # Keep only the corners (a change of direction).
+    corners = []
+    n = len(edges)
+    for i in range(n):
+        prev_dir = edges[i - 1][1]
+        vertex, direction = edges[i]
+        if direction != prev_dir:
+            corners.append((vertex, direction))
+    return corners
+
+
+def _offset_loop(corners: list[tuple[tuple[int, int], tuple[int, int]]], cell_size_m: float,
+                 radius_m: float) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """Segments between consecutive corners, each corner moved into the wall."""
+    points = []
+    n = len(corners)
+    for i in range(n):
+        vertex, d_out = corners[i]
+        d_in = corners[i - 1][1]
+        # Wall-side normal of a direction (dx, dy) on screen (y down): (dy, -dx).
+        nx = d_in[1] + d_out[1]
+        ny = -d_in[0] - d_out[0]
+        points.append((vertex[0] * cell_size_m + radius_m * nx, vertex[1] * cell_size_m + radius_m * ny))
+    return [(points[i], points[(i + 1) % n]) for i in range(n)]
+
+
+def exit_boxes(grid_map: GridMap) -> np.ndarray:
+    """Sensor boxes ``[x0, y0, x1, y1]`` covering the exit cells, one per straight run."""
+    cell = grid_map.cell_size_m
+    boxes: list[tuple[float, float, float, float]] = []
+    for group in grid_map.exit_groups:
+        rows = {r for r, _ in group}
+        cols = {c for _, c in group}
+        spans_box = len(group) == (max(rows) - min(rows) + 1) * (max(cols) - min(cols) + 1)
+        if spans_box:
+            boxes.append((min(cols) * cell, min(rows) * cell, (max(cols) + 1) * cell, (max(rows) + 1) * cell))
+        else:
+            boxes.extend((c * cell, r * cell, (c + 1) * cell, (r + 1) * cell) for r, c in group)
+    return np.array(boxes, dtype=float).reshape(-1, 4)
+
+
+def door_lines(grid_map: GridMap, human_radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The door openings: edges between exit cells and floor, merged per door and side.
+
+    Returns:
+        ``(lines (k, 2, 2), outward normals (k, 2), door index (k,))``; each line
+        shortened at both ends by ``human_radius_m`` plus 2 cm (at most to its midpoint).
+    """
+    cell = grid_map.cell_size_m
+    floor = grid_map.floor
+    rows, cols = grid_map.shape
+    lines: list[tuple[tuple[float, float], tuple[float, float]]] = []
+    normals: list[tuple[float, float]] = []
+    owners: list[int] = []
+    for door, group in enumerate(grid_map.exit_groups):
+        # (normal, line coordinate) -> intervals along the line, in cells.
+        runs: dict[tuple[tuple[int, int], int], list[int]] = {}
+        for r, c in group:
+            for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                fr, fc = r + dr, c + dc
+                if 0 <= fr < rows and 0 <= fc < cols and floor[fr, fc]:
+                    normal = (-dc, -dr)  # (x, y) from the floor cell into the exit cell
+                    if dr != 0:  # horizontal edge
+                        key = (normal, r + (1 if dr > 0 else 0))
+                        runs.setdefault(key, []).append(c)
+                    else:  # vertical edge
+                        key = (normal, c + (1 if dc > 0 else 0))
+                        runs.setdefault(key, []).append(r)
+        for (normal, level), positions in sorted(runs.items()):
+            positions.sort()
+            start = prev = positions[0]
+            for p in positions[1:] + [None]:
+                if p is not None and p == prev + 1:
+                    prev = p
+                    continue
+                lo, hi = start * cell, (prev + 1) * cell
+                margin = min(human_radius_m + 0.02, 0.5 * (hi - lo))
+                lo, hi = lo + margin, hi - margin
+                if normal[1] != 0:
+                    lines.append(((lo, level * cell), (hi, level * cell)))
+                else:
+                    lines.append(((level * cell, lo), (level * cell, hi)))
+                normals.append((float(normal[0]), float(normal[1])))
+                owners.append(door)
+                if p is not None:
+                    start = prev = p
+    return (np.array(lines, dtype=float).reshape(-1, 2, 2), np.array(normals, dtype=float).reshape(-1, 2),
+            np.array(owners, dtype=np.int64))
+
+
+def nearest_on_lines(points: np.ndarray, lines: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest point of every line to every point.
+
+    Args:
+        points: ``(n, 2)``.
+        lines: ``(k, 2, 2)``.
+
+    Returns:
+        ``(nearest (n, k, 2), distance (n, k))``.
+    """
+    a = lines[:, 0, :][None, :, :]
+    ab = (lines[:, 1, :] - lines[:, 0, :])[None, :, :]
+    length2 = np.maximum((ab * ab).sum(axis=2), 1e-12)
+    t = np.clip(((points[:, None, :] - a) * ab).sum(axis=2) / length2, 0.0, 1.0)
+    nearest = a + t[:, :, None] * ab
+    diff = points[:, None, :] - nearest
+    return nearest, np.sqrt((diff * diff).sum(axis=2))
+
+
+def add_static_shapes(space: pymunk.Space, geometry: WorldGeometry) -> list[pymunk.Shape]:
+    """Add the wall segments and the exit sensors to ``space``; returns the wall shapes."""
+    body = space.static_body
+    walls: list[pymunk.Shape] = []
+    for (ax, ay), (bx, by) in geometry.wall_segments:
+        segment = pymunk.Segment(body, (float(ax), float(ay)), (float(bx), float(by)), geometry.wall_radius_m)
+        segment.collision_type = WALL_TYPE
+        segment.filter = WALL_FILTER
+        segment.friction = 0.0
+        segment.elasticity = 0.0
+        walls.append(segment)
+    sensors: list[pymunk.Shape] = []
+    for x0, y0, x1, y1 in geometry.exit_boxes:
+        box = pymunk.Poly(body, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+        box.sensor = True
+        box.collision_type = EXIT_TYPE
+        box.filter = EXIT_FILTER
+        sensors.append(box)
+    space.add(*walls, *sensors)
+    return walls
+
+
+def has_line_of_sight(space: pymunk.Space, a: tuple[float, float], b: tuple[float, float]) -> bool:
+    """True when no wall shape crosses the straight line from ``a`` to ``b``."""
+    return space.segment_query_first(a, b, 0.0, WALLS_ONLY) is None
+
+
+def _exit_visibility(space: pymunk.Space, geometry: WorldGeometry) -> np.ndarray:
+    """``(k, rows, cols)``: the cell centre sees the nearest point of door line ``k``."""
+    grid_map = geometry.grid_map
+    cell = grid_map.cell_size_m
+    rows, cols = grid_map.shape
+    visible = np.zeros((len(geometry.door_lines), rows, cols), dtype=bool)
+    free = np.argwhere(~grid_map.walls)
+    if len(free) == 0 or len(geometry.door_lines) == 0:
+        return visible
+    centres = np.stack([(free[:, 1] + 0.5) * cell, (free[:, 0] + 0.5) * cell], axis=1)
+    nearest, _ = nearest_on_lines(centres, geometry.door_lines)
+    for i, (r, c) in enumerate(free):
+        a = (float(centres[i, 0]), float(centres[i, 1]))
+        for k in range(len(geometry.door_lines)):
+            b = (float(nearest[i, k, 0]), float(nearest[i, k, 1]))
+            if math.dist(a, b) < 1e-9 or has_line_of_sight(space, a, b):
+                visible[k, r, c] = True
+    return visible
+
+
+def build_space(geometry: WorldGeometry, iterations: int = 20) -> tuple[pymunk.Space, list[pymunk.Shape]]:
+    """A fresh pymunk space with the static world of ``geometry`` (no gravity, no damping).
+
+    Returns:
+        ``(space, wall shapes)``.
+    """
+    space = pymunk.Space()
+    space.gravity = (0.0, 0.0)
+    space.iterations = iterations
+    space.collision_slop = 0.002
+    walls = add_static_shapes(space, geometry)
+    return space, walls

@@ -1,0 +1,210 @@
+"""Policies that drive robots: trained SB3 models, the scripted guide, schedules.
+
+A policy maps one robot's observation to one of the 9 actions::
+
+    action = policy.act(observation, robot_index, engine)
+
+``engine`` is there for policies that read the world directly (the scripted
+guide); learned policies use the observation only. :func:`load_policy` turns
+a spec into a policy: ``"guide"`` (the scripted guide) or a path to an SB3
+``.zip`` (DQN, PPO or A2C; also the paper's legacy SB3-1.5 files).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import zipfile
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from evac2d.engines.base import ACTION_OFFSETS, EMPTY, EXIT, STAY
+from evac2d.geometry import exit_distance_field, nearest_exit_distance
+
+GUIDE_NAMES = ("guide", "scripted")
+
+
+class Policy(Protocol):
+    """Anything that chooses a robot's action."""
+
+    name: str
+
+    def act(self, observation: np.ndarray, robot: int, engine: Any) -> int:
+        """The action of robot ``robot`` given its observation."""
+
+    def reset(self) -> None:
+        """Called at the start of each episode."""
+
+
+class ScriptedGuide:
+    """Each robot walks the shortest path to the nearest exit (a distance field).
+
+    The field counts moves (8 directions, walls block). Among the moves that
+    lower the field, the guide takes the one ending nearest to an exit (straight
+    lines over zig-zags); in the grid mode it only steps onto free or exit
+    cells, and stays when none is free.
+    """
+
+    name = "guide"
+
+    def __init__(self) -> None:
+        self._fields: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def reset(self) -> None:
+        """Nothing to reset: the guide has no memory."""
+
+    def _field(self, engine: Any) -> tuple[np.ndarray, np.ndarray]:
+        grid_map = engine.grid_map
+        key = id(grid_map)
+        if key not in self._fields:
+            if len(self._fields) > 64:
+                self._fields.clear()
+            self._fields[key] = (exit_distance_field(grid_map), nearest_exit_distance(grid_map))
+        return self._fields[key]
+
+    def act(self, observation: np.ndarray, robot: int, engine: Any) -> int:
+        moves, straight = self._field(engine)
+        r, c = engine.robot_cell(robot)
+        codes = engine.code_grid() if engine.mode == "grid" else None
+        best_action, best_key = STAY, (moves[r, c] if moves[r, c] >= 0 else math.inf, math.inf)
+        for action, (dr, dc) in enumerate(ACTION_OFFSETS[:STAY]):
+            rr, cc = r + dr, c + dc
+            if not (0 <= rr < moves.shape[0] and 0 <= cc < moves.shape[1]) or moves[rr, cc] < 0:
+                continue
+            if codes is not None and codes[rr, cc] not in (EMPTY, EXIT):
+                continue
+            key = (moves[rr, cc], straight[rr, cc])
+            if key < best_key:
+                best_action, best_key = action, key
+        return best_action
+
+
+class SB3Policy:
+    """A trained Stable-Baselines3 model, acting deterministically.
+
+    Args:
+        model: A loaded SB3 algorithm (DQN, PPO or A2C).
+        name: Shown in tables.
+        deterministic: Greedy actions (the paper evaluates deterministically).
+        normalizer: Optional VecNormalize whose observation statistics apply.
+    """
+
+    def __init__(self, model: Any, name: str = "sb3", deterministic: bool = True,
+                 normalizer: Any = None) -> None:
+        self.model = model
+        self.name = name
+        self.deterministic = deterministic
+        self.normalizer = normalizer
+
+    def reset(self) -> None:
+        """Nothing to reset: the policies are feed-forward."""
+
+    def act(self, observation: np.ndarray, robot: int, engine: Any) -> int:
+        if self.normalizer is not None:
+            observation = self.normalizer.normalize_obs(observation)
+        action, _ = self.model.predict(observation, deterministic=self.deterministic)
+        return int(action)
+
+
+class SwitchingPolicy:
+    """One policy for the first ``switch_after`` rounds, another after (the paper's switching policy)."""
+
+    def __init__(self, first: Policy, second: Policy, switch_after: int) -> None:
+        if switch_after < 0:
+            raise ValueError(f"switch_after must be >= 0 rounds, not {switch_after}")
+        self.first, self.second, self.switch_after = first, second, switch_after
+        self.name = f"{first.name}->{second.name}@{switch_after}"
+
+    def reset(self) -> None:
+        self.first.reset()
+        self.second.reset()
+
+    def act(self, observation: np.ndarray, robot: int, engine: Any) -> int:
+        policy = self.first if engine.round < self.switch_after else self.second
+        return policy.act(observation, robot, engine)
+
+
+def load_policy(spec: str | Path, observation_space: Any = None, n_actions: int = 9) -> Policy:
+    """A policy from a spec: ``"guide"`` or a path to an SB3 ``.zip``.
+
+    Args:
+        spec: ``"guide"`` / ``"scripted"``, or the path of a saved model.
+        observation_space: The env's observation space; needed for the paper's
+            legacy (SB3 1.5, gym 0.21) files, whose pickled spaces no longer load.
+        n_actions: Size of the discrete action space (legacy files).
+
+    Raises:
+        FileNotFoundError: No such file.
+        ValueError: The file is not an SB3 model of a known algorithm.
+    """
+    text = str(spec)
+    if text in GUIDE_NAMES:
+        return ScriptedGuide()
+    path = Path(text)
+    if not path.is_file():
+        raise FileNotFoundError(f"policy file not found: {path} (or use 'guide' for the scripted guide)")
+    algorithm, sb3_version = _inspect_model_zip(path)
+    import stable_baselines3 as sb3
+
+    cls = getattr(sb3, algorithm)
+    kwargs: dict[str, Any] = {"device": "cpu"}
+    if sb3_version.startswith("1."):
+        from gymnasium import spaces
+
+        if observation_space is None:
+            from evac2d.observations import paper_space
+
+            observation_space = paper_space((20, 20))
+        kwargs["custom_objects"] = {
+            "observation_space": observation_space,
+            "action_space": spaces.Discrete(n_actions),
+            "lr_schedule": _constant_zero,
+            "exploration_schedule": _constant_zero,
+            "replay_buffer_kwargs": {},
+        }
+        if algorithm == "DQN":
+            kwargs["buffer_size"] = 1
+    elif algorithm == "DQN":
+        kwargs["buffer_size"] = 1  # evaluation needs no replay buffer
+    model = cls.load(str(path), **kwargs)
+    normalizer = _load_normalizer(path)
+    return SB3Policy(model, name=path.stem, normalizer=normalizer)
+
+
+def _constant_zero(_progress: float) -> float:
+    return 0.0
+
+
+def _inspect_model_zip(path: Path) -> tuple[str, str]:
+    """``(algorithm, sb3 version)`` of a saved model, from its zip's metadata."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+            names = archive.namelist()
+            version = (archive.read("_stable_baselines3_version").decode().strip()
+                       if "_stable_baselines3_version" in names else "")
+    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError) as error:
+        raise ValueError(f"{path}: not a Stable-Baselines3 model file ({error})") from None
+    module = data.get("policy_class", {}).get("__module__", "")
+    for algorithm in ("dqn", "ppo", "a2c"):
+        if f".{algorithm}." in module or module.endswith(f".{algorithm}"):
+            return algorithm.upper(), version
+    if "common.policies" in module:  # PPO and A2C share ActorCriticPolicy
+        algo = "PPO" if "clip_range" in data else "A2C"
+        return algo, version
+    raise ValueError(f"{path}: unknown policy class {module!r}; evac2d loads DQN, PPO and A2C models")
+
+
+def _load_normalizer(path: Path) -> Any:
+    """The VecNormalize statistics saved next to a model (``<stem>_vecnormalize.pkl``), if any."""
+    stats = path.with_name(f"{path.stem}_vecnormalize.pkl")
+    if not stats.is_file():
+        return None
+    import pickle
+
+    with open(stats, "rb") as handle:
+        normalizer = pickle.load(handle)
+    normalizer.training = False
+    return normalizer
