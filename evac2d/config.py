@@ -65,6 +65,9 @@ class PhysicsParams:
         decision_dt_s: Simulated time per decision step; 0 means the time a
             human at free speed needs for one cell (one grid round).
         substep_dt_s: Largest physics substep.
+        human_time_gap_s: Time gap of the humans' speed-headway rule (collision-free
+            speed model, Tordeux et al. 2016): a human walks no faster than the
+            free space to the nearest body ahead divided by this time; 0 disables it.
     """
 
     human_radius_m: float = 0.2
@@ -78,6 +81,7 @@ class PhysicsParams:
     max_force_n: float = 2000.0
     decision_dt_s: float = 0.0
     substep_dt_s: float = 0.05
+    human_time_gap_s: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -92,6 +96,8 @@ class PhysicsParams:
                  "a number >= 0")
         _require(self.decision_dt_s >= 0, "physics.decision_dt_s", self.decision_dt_s,
                  "a number >= 0 (0: one cell at free speed)")
+        _require(self.human_time_gap_s >= 0, "physics.human_time_gap_s", self.human_time_gap_s,
+                 "a number >= 0 (0: no speed-headway rule)")
         _require(0 < self.substep_dt_s <= 0.05, "physics.substep_dt_s", self.substep_dt_s,
                  "a number in (0, 0.05]")
 

@@ -113,8 +113,16 @@ class GridEngine:
         self.current_robot = -1
 
     # ----------------------------------------------------------------- reset
-    def reset(self, rng: np.random.Generator) -> None:
-        """Start an episode: doors (random-exit scenarios), then robots, then humans."""
+    def reset(self, rng: np.random.Generator, robot_cells: Sequence[tuple[int, int]] | None = None,
+              human_cells: Sequence[tuple[int, int]] | None = None) -> None:
+        """Start an episode: doors (random-exit scenarios), then robots, then humans.
+
+        Args:
+            rng: The episode's generator; every random draw comes from it.
+            robot_cells: Place the robots on these cells instead of drawing them
+                (hand-built situations, tests); as many as ``n_robots``.
+            human_cells: Likewise for the humans.
+        """
         cfg = self.config
         self.rng = rng
         if cfg.exits != "map":
@@ -124,11 +132,19 @@ class GridEngine:
         self.t = t
         self.codes = bytearray(t.base_codes)
         cols = t.cols
-        free_robot = np.flatnonzero((self.grid_map.robot_spawn & self.grid_map.floor).ravel())
-        robot_pos = rng.choice(free_robot, size=cfg.n_robots, replace=False).tolist()
-        free_human = np.flatnonzero((self.grid_map.human_spawn & self.grid_map.floor).ravel())
-        free_human = np.setdiff1d(free_human, robot_pos, assume_unique=True)
-        human_pos = rng.choice(free_human, size=cfg.n_humans, replace=False).tolist()
+        if robot_cells is None:
+            free_robot = np.flatnonzero((self.grid_map.robot_spawn & self.grid_map.floor).ravel())
+            robot_pos = rng.choice(free_robot, size=cfg.n_robots, replace=False).tolist()
+        else:
+            robot_pos = self._placed(robot_cells, cfg.n_robots, "robot_cells")
+        if human_cells is None:
+            free_human = np.flatnonzero((self.grid_map.human_spawn & self.grid_map.floor).ravel())
+            free_human = np.setdiff1d(free_human, robot_pos, assume_unique=True)
+            human_pos = rng.choice(free_human, size=cfg.n_humans, replace=False).tolist()
+        else:
+            human_pos = self._placed(human_cells, cfg.n_humans, "human_cells")
+        if len(set(robot_pos) | set(human_pos)) != len(robot_pos) + len(human_pos):
+            raise ValueError("robot_cells and human_cells must be distinct cells")
         self.robot_pos: list[int] = [int(p) for p in robot_pos]
         self.human_pos: list[int] = [int(p) for p in human_pos]
         for p in self.robot_pos:
@@ -151,6 +167,15 @@ class GridEngine:
         self.robot_steps = 0
         self.current_robot = 0
         self._offsets = [dr * cols + dc for dr, dc in ACTION_OFFSETS]
+
+    def _placed(self, cells: Sequence[tuple[int, int]], expected: int, name: str) -> list[int]:
+        if len(cells) != expected:
+            raise ValueError(f"{name} needs {expected} cells, got {len(cells)}")
+        floor = self.grid_map.floor
+        for cell in cells:
+            if not floor[cell]:
+                raise ValueError(f"{name}: {cell} is not a floor cell")
+        return [r * self.grid_map.shape[1] + c for r, c in cells]
 
     def _tables_for(self, grid_map: GridMap) -> MapTables:
         key = tuple(grid_map.exit_cells)

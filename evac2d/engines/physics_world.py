@@ -104,8 +104,10 @@ def wall_segments(walls: np.ndarray, cell_size_m: float, radius_m: float) -> np.
     into closed loops around the non-wall region, collinear edges merged; the
     loop's corners are then moved ``radius_m`` into the wall along both edge
     normals, so a capsule of that radius on each run has its surface exactly on
-    the cell boundary. Where two wall cells touch only at a corner the loop
-    passes between them, and their capsules touch at that point (closed).
+    the cell boundary (convex wall corners are rounded by ``radius_m``). Where
+    two wall cells touch only at a corner the loop passes between them; the
+    gap left there (about ``0.8 * radius_m``) is far narrower than any body, but
+    a line of sight may pass, as in the paper's grid rule.
 
     Args:
         walls: ``(rows, cols)`` True on wall cells.

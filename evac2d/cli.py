@@ -1,0 +1,297 @@
+"""The ``evac2d`` command.
+
+Subcommands: ``run`` (the demo: the default policy on the default scenario),
+``evaluate``, ``compare``, ``maps``, ``render``, ``train``, ``bench``.
+Wrong arguments and bad input end with a one-line error, not a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+from evac2d.config import ConfigError, ScenarioConfig, resolve_scenario
+
+DEFAULT_VIDEO = "out/demo.mp4"
+
+
+def default_policy() -> str:
+    """The shipped grid policy when present, else the scripted guide."""
+    from evac2d.shipped import shipped_policy_path
+
+    path = shipped_policy_path("paper_baseline_dqn")
+    return str(path) if path is not None else "guide"
+
+
+def _parse_value(text: str) -> Any:
+    import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def scenario_from_args(args: argparse.Namespace) -> ScenarioConfig:
+    """The scenario named by ``--scenario``, ``--map`` and ``--set key=value`` options."""
+    config = resolve_scenario(args.scenario)
+    changes: dict[str, Any] = {}
+    if getattr(args, "map", None):
+        changes["map"] = args.map
+    for item in getattr(args, "set", None) or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set expects key=value, got {item!r}")
+        if "." in key:
+            table, sub = key.split(".", 1)
+            changes.setdefault(table, {})[sub] = _parse_value(value)
+        else:
+            changes[key] = _parse_value(value)
+    if getattr(args, "max_cycles", None):
+        changes["max_cycles"] = args.max_cycles
+    return ScenarioConfig.from_dict(changes, base=config) if changes else config
+
+
+def _add_scenario_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", default=None,
+                        help="preset name (baseline, two_exits, random_exit, layout_1, ...) or scenario TOML file")
+    parser.add_argument("--map", default=None, help="built-in map name or path to a .map file")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE",
+                        help="override a scenario field, e.g. --set n_humans=20 --set rewards.goal=0.5")
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``evac2d`` command."""
+    parser = argparse.ArgumentParser(prog="evac2d", description=__doc__.splitlines()[0] + " Robot-guided evacuation.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    run = sub.add_parser("run", help="the demo: evaluate the default policy on the default scenario")
+    run.add_argument("--episodes", type=_positive_int, default=100, help="episodes to evaluate (default 100)")
+    run.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    run.add_argument("--video", default=DEFAULT_VIDEO, help=f"video of the first episode (default {DEFAULT_VIDEO})")
+    run.add_argument("--no-video", action="store_true", help="skip the video")
+
+    ev = sub.add_parser("evaluate", help="evaluate a policy or the scripted guide over N episodes")
+    ev.add_argument("--policy", default=None, help="saved SB3 model (.zip) or 'guide' (default: shipped policy)")
+    _add_scenario_options(ev)
+    ev.add_argument("--mode", choices=("grid", "physics"), default="grid")
+    ev.add_argument("--episodes", type=_positive_int, default=100)
+    ev.add_argument("--seed", type=int, default=0, help="seed of the first episode (episode k: seed + k)")
+    ev.add_argument("--max-cycles", type=_positive_int, default=None, help="episode length in robot turns")
+    ev.add_argument("--switch-to", default=None, help="second policy of a schedule (the paper's switching policy)")
+    ev.add_argument("--switch-after", type=int, default=None, help="rounds after which --switch-to takes over")
+    out = ev.add_mutually_exclusive_group()
+    out.add_argument("--json", action="store_true", help="print the aggregate as one JSON object")
+    out.add_argument("--csv", action="store_true", help="print one CSV row per episode")
+    ev.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    cmp = sub.add_parser("compare", help="evaluate one policy in the grid and physics modes, side by side")
+    cmp.add_argument("--policy", default=None, help="saved SB3 model (.zip) or 'guide'")
+    _add_scenario_options(cmp)
+    cmp.add_argument("--episodes", type=_positive_int, default=20)
+    cmp.add_argument("--seed", type=int, default=0)
+    cmp.add_argument("--json", action="store_true")
+    cmp.add_argument("--quiet", action="store_true")
+
+    maps = sub.add_parser("maps", help="list the built-in maps or show one")
+    maps_sub = maps.add_subparsers(dest="maps_command", metavar="ACTION")
+    maps_sub.add_parser("list", help="list built-in maps")
+    show = maps_sub.add_parser("show", help="print a map (built-in name or file) and its description")
+    show.add_argument("name")
+
+    ren = sub.add_parser("render", help="write a video (.mp4 or .gif) of one episode")
+    ren.add_argument("--policy", default=None, help="saved SB3 model (.zip) or 'guide'")
+    _add_scenario_options(ren)
+    ren.add_argument("--mode", choices=("grid", "physics"), default="grid")
+    ren.add_argument("--seed", type=int, default=0)
+    ren.add_argument("--out", default="out/episode.mp4", help="output file, .mp4 or .gif")
+    ren.add_argument("--fps", type=float, default=10.0)
+    ren.add_argument("--size", default="600x600", help="frame size WIDTHxHEIGHT in pixels")
+    ren.add_argument("--compare", action="store_true", help="grid and physics side by side, same map and seed")
+    ren.add_argument("--max-cycles", type=_positive_int, default=None)
+    ren.add_argument("--vision", action="store_true", help="draw the humans' vision radius")
+    ren.add_argument("--targets", action="store_true", help="draw a line from each human to its target")
+    ren.add_argument("--trails", type=int, default=0, help="trail length in frames")
+
+    tr = sub.add_parser("train", help="train robots from a TOML recipe")
+    tr.add_argument("recipe", help="recipe file, e.g. policies/paper_baseline_dqn.toml")
+    tr.add_argument("--resume", action="store_true", help="continue from the latest checkpoint")
+
+    bench = sub.add_parser("bench", help="print speed figures (grid, physics, rendering, training)")
+    bench.add_argument("--only", default="grid,physics,render,training",
+                       help="comma-separated parts to run (default: all)")
+    bench.add_argument("--quick", action="store_true", help="shorter runs")
+    return parser
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from evac2d.evaluate import evaluate_summary
+    from evac2d.metrics import format_table
+
+    policy = default_policy()
+    config = ScenarioConfig()
+    print(f"evac2d demo: policy {policy} on the baseline scenario "
+          f"({config.n_robots} robots, {config.n_humans} humans, max_cycles {config.max_cycles}), "
+          f"{args.episodes} episodes from seed {args.seed}")
+    summary = evaluate_summary(policy, config, "grid", args.episodes, args.seed, progress=True)
+    print(format_table(summary))
+    if not args.no_video:
+        from evac2d.recording import render_episode_video
+
+        path, metrics, n_frames = render_episode_video(config, args.video, policy=policy, seed=args.seed)
+        print(f"video of episode seed {args.seed} ({n_frames} frames): {path}")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from evac2d.evaluate import evaluate, make_eval_env
+    from evac2d.metrics import aggregate, format_table
+    from evac2d.policies import SwitchingPolicy, load_policy
+
+    config = scenario_from_args(args)
+    env = make_eval_env(config, args.mode)
+    space = env.observation_space(env.possible_agents[0])
+    policy = load_policy(args.policy or default_policy(), observation_space=space)
+    if (args.switch_to is None) != (args.switch_after is None):
+        raise ValueError("--switch-to and --switch-after go together")
+    if args.switch_to is not None:
+        policy = SwitchingPolicy(policy, load_policy(args.switch_to, observation_space=space), args.switch_after)
+    episodes = evaluate(policy, config, args.mode, args.episodes, args.seed, progress=not args.quiet)
+    summary = aggregate(episodes)
+    if args.json:
+        print(json.dumps(_nan_to_none(summary)))
+    elif args.csv:
+        names = list(episodes[0].as_dict())
+        print(",".join(["episode", "seed", *names]))
+        for k, e in enumerate(episodes):
+            print(",".join([str(k), str(args.seed + k), *(f"{v:g}" for v in e.as_dict().values())]))
+    else:
+        print(format_table(summary, f"{policy.name} on {config.map} ({args.mode}), {args.episodes} episodes, "
+                                    f"seeds {args.seed}..{args.seed + args.episodes - 1}"))
+    return 0
+
+
+def _nan_to_none(summary: dict) -> dict:
+    return {k: {kk: (None if isinstance(v, float) and v != v else v) for kk, v in s.items()}
+            for k, s in summary.items()}
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from evac2d.evaluate import evaluate_summary
+
+    config = scenario_from_args(args)
+    policy = args.policy or default_policy()
+    tables = {mode: evaluate_summary(policy, config, mode, args.episodes, args.seed, progress=not args.quiet)
+              for mode in ("grid", "physics")}
+    if args.json:
+        print(json.dumps({m: _nan_to_none(t) for m, t in tables.items()}))
+        return 0
+    print(f"{Path(str(policy)).stem} on {config.map}, {args.episodes} episodes, seeds from {args.seed}")
+    print(f"{'metric':<18}{'grid':>22}{'physics':>22}")
+    for name in tables["grid"]:
+        cells = []
+        for mode in ("grid", "physics"):
+            s = tables[mode][name]
+            cells.append("-" if s["mean"] != s["mean"] else
+                         f"{s['mean']:.2f} ± {s['ci95']:.2f}" if s["ci95"] == s["ci95"] else f"{s['mean']:.2f}")
+        print(f"{name:<18}{cells[0]:>22}{cells[1]:>22}")
+    return 0
+
+
+def cmd_maps(args: argparse.Namespace) -> int:
+    from evac2d.maps import builtin_map_names, load_map
+
+    if args.maps_command in (None, "list"):
+        for name in builtin_map_names():
+            grid_map = load_map(name)
+            rows, cols = grid_map.shape
+            print(f"{name:<12} {rows}x{cols}  {len(grid_map.exit_groups)} door(s)  {grid_map.description}")
+        return 0
+    grid_map = load_map(args.name)
+    print(grid_map.to_text(), end="")
+    return 0
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--size must look like 600x600, got {text!r}") from None
+    if not (16 <= width <= 4096 and 16 <= height <= 4096):
+        raise ValueError(f"--size must be between 16 and 4096 pixels per side, got {text!r}")
+    return width, height
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from evac2d.recording import render_episode_video
+
+    width, height = _size(args.size)
+    config = scenario_from_args(args)
+    policy = args.policy or default_policy()
+    path, metrics, n_frames = render_episode_video(
+        config, args.out, policy=policy, mode=args.mode, seed=args.seed, fps=args.fps, width_px=width,
+        height_px=height, compare=args.compare, show_vision=args.vision, show_targets=args.targets,
+        trail_length=args.trails)
+    for mode, m in metrics.items():
+        print(f"{mode}: {m.steps:.0f} steps, {m.rounds:.0f} rounds, {m.time_s:.1f} s, "
+              f"{m.exited_pct:.0f} % exited ({m.exited_paper_pct:.0f} % paper)")
+    print(f"wrote {path} ({n_frames} frames at {args.fps:g} fps)")
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from evac2d.training.train import run_training
+
+    run_training(args.recipe, resume=args.resume)
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    parts = [p.strip() for p in args.only.split(",") if p.strip()]
+    valid = ("grid", "physics", "render", "training")
+    for part in parts:
+        if part not in valid:
+            raise ValueError(f"--only: unknown part {part!r}; valid: {', '.join(valid)}")
+    from evac2d import benchmarks
+
+    benchmarks.run(parts, quick=args.quick)
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "evaluate": cmd_evaluate, "compare": cmd_compare, "maps": cmd_maps,
+            "render": cmd_render, "train": cmd_train, "bench": cmd_bench}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``evac2d`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    warnings.filterwarnings("ignore", module="stable_baselines3")
+    from evac2d.maps import MapError
+
+    try:
+        return COMMANDS[args.command](args)
+    except KeyboardInterrupt:
+        print("evac2d: interrupted", file=sys.stderr)
+        return 130
+    except (ConfigError, MapError, ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as error:
+        print(f"evac2d {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

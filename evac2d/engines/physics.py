@@ -1,0 +1,514 @@
+"""The physics engine: robots and humans as pymunk bodies in continuous space.
+
+Same map, configuration and small interface as the grid engine
+(:mod:`evac2d.engines.grid`): :meth:`PhysicsEngine.reset` with a
+``numpy.random.Generator``, :meth:`PhysicsEngine.step_round` (one decision step
+for all robots at once), :meth:`PhysicsEngine.snapshot` and
+:meth:`PhysicsEngine.code_grid`. It imports no PettingZoo.
+
+World (:mod:`evac2d.engines.physics_world`): walls are thick static segments
+flush with the wall cells, the outside of the map is closed, every door has a
+sensor box over its exit cells. Units are SI; the map's ``cell_size_m`` scales
+everything; positions are in the frame of :mod:`evac2d.engines.base`.
+
+One decision step lasts ``decision_dt_s`` (0: the time a human at free speed
+needs for one cell, one grid round) and is integrated in ``n_substeps`` equal
+physics substeps of at most ``substep_dt_s``. Robots: the controller
+(:mod:`evac2d.controller`) turns each action into a velocity command, and a
+relaxation force ``m (v_cmd - v) / tau`` (capped) is applied every substep.
+Humans: the continuous follower rule (:mod:`evac2d.physics_humans`) chooses
+targets once per decision step, the same force drives them toward their
+desired velocity; pymunk resolves collisions. Forces, positions and
+velocities pass through pymunk's batch API, no per-body Python loop.
+
+Exits: a body whose centre is in an exit cell (inside the door's sensor box)
+after a substep has exited; it is removed from the space right after that
+``space.step`` (never inside a callback), counted once. Safety net: a centre
+found in a wall cell or off the map is put back where it was before the
+substep (counted in :attr:`PhysicsEngine.wall_repairs`; the tests require 0).
+
+Reward of a robot for a decision step (continuous form of the grid terms,
+combined by :func:`evac2d.rewards.combine`), the first case that holds:
+``exit`` (+1, the robot exited this step); ``collide`` (-1, a contact with a
+robot or a human began this step); ``wall`` (-1, a contact with a wall began);
+otherwise the move terms: ``goal`` = (d_prev - d_now) / sqrt(2) + goal_offset
+with d the distance in cells to the nearest exit cell centre, ``count_exited``
+(humans that exited in the previous decision step, when > 0), ``penalty`` and
+the shaping terms when their weights are non-zero. Unlike the grid's STAY,
+standing still is not a collision. Robots exited before the step get 0.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+import pymunk.batch as batch
+
+from evac2d.config import ScenarioConfig
+from evac2d.controller import check_action, check_actions, relaxation_force, velocity_commands
+from evac2d.engines.base import EXIT, HUMAN, ROBOT, WALL, Snapshot
+from evac2d.engines.physics_world import (
+    HUMAN_FILTER, HUMAN_TYPE, ROBOT_FILTER, ROBOT_TYPE, WALL_TYPE, WorldGeometry, build_space,
+    has_line_of_sight,
+)
+from evac2d.maps import GridMap, MapError, check_capacity, load_map
+from evac2d.physics_humans import FollowerModel, HumanDecisions
+from evac2d.rewards import combine, goal_term, shaping_terms
+
+SQRT2 = math.sqrt(2.0)
+_READ = batch.BodyFields.BODY_ID | batch.BodyFields.POSITION | batch.BodyFields.VELOCITY
+_FLOOR_CELL, _WALL_CELL, _EXIT_CELL = 0, 1, 2
+_MOVED_FRACTION = 0.05
+"""A body moved in a step when it covered more than this fraction of a cell (headings)."""
+
+
+@dataclass(frozen=True)
+class StepContacts:
+    """Contacts of the robots that began during the last decision step.
+
+    Attributes:
+        robot_body: ``(n_robots,)`` a contact with another robot or a human began.
+        robot_wall: ``(n_robots,)`` a contact with a wall began.
+    """
+
+    robot_body: np.ndarray
+    robot_wall: np.ndarray
+
+
+class PhysicsEngine:
+    """Robots and humans as circles in a pymunk world.
+
+    Args:
+        config: The scenario (``config.physics`` holds the physical parameters).
+        grid_map: The map; loaded from ``config.map`` when omitted.
+        n_robots: Overrides ``config.n_robots``; 0 is allowed here (pedestrian
+            validation scenarios without robots), the configuration requires >= 1.
+
+    Attributes:
+        config: The scenario.
+        grid_map: The episode's map (with the episode's doors).
+        geometry: The episode's static world.
+        space: The pymunk space (rebuilt at every reset).
+        n_robots: Number of robots.
+        n_humans: Number of humans.
+        decision_dt_s: Simulated time of one decision step.
+        n_substeps: Physics substeps per decision step.
+        round: Decision steps completed.
+        time_s: Simulated time.
+        robot_inside, human_inside: True while the body is in the building.
+        robot_exit_round, human_exit_round: Round (0-based) in which the body exited, -1 if not.
+        human_exit_time_s: Simulated time at which each human exited, NaN if not.
+        count_exited: Humans that exited in the last decision step.
+        last_step_contacts: Robot contacts that began in the last decision step.
+        last_step_terms: Per robot, the reward terms that applied in the last step.
+        wall_repairs: Times a centre was found in a wall cell and put back (should stay 0).
+    """
+
+    mode = "physics"
+
+    def __init__(self, config: ScenarioConfig, grid_map: GridMap | None = None,
+                 n_robots: int | None = None) -> None:
+        if n_robots is not None and (isinstance(n_robots, bool) or not isinstance(n_robots, int)
+                                     or not 0 <= n_robots <= 64):
+            raise ValueError(f"n_robots must be an integer in [0, 64], got {n_robots!r}")
+        self.config = config
+        self.params = config.physics
+        self.base_map = grid_map if grid_map is not None else load_map(config.map)
+        self.n_robots = config.n_robots if n_robots is None else n_robots
+        self.n_humans = config.n_humans
+        check_capacity(self.base_map, self.n_robots, self.n_humans)
+        if config.exits != "map":
+            side = "top" if config.exits == "random_top" else "any"
+            self._door_slots = self.base_map.door_slots(side)
+            if not self._door_slots:
+                raise ValueError(f"{self.base_map.source}: no place for a 2-cell door on the {side} wall "
+                                 f"(exits={config.exits!r})")
+        p = self.params
+        cell = self.base_map.cell_size_m
+        self.decision_dt_s = p.decision_dt_s if p.decision_dt_s > 0 else cell / p.human_speed_mps
+        self.n_substeps = max(1, math.ceil(self.decision_dt_s / p.substep_dt_s - 1e-9))
+        self.substep_dt_s = self.decision_dt_s / self.n_substeps
+        self._geometries: dict[tuple[tuple[int, int], ...], WorldGeometry] = {}
+        n_bodies = self.n_robots + self.n_humans
+        self._mass = np.concatenate([np.full(self.n_robots, p.robot_mass_kg), np.full(self.n_humans, p.human_mass_kg)])
+        self._radius = np.concatenate([np.full(self.n_robots, p.robot_radius_m),
+                                       np.full(self.n_humans, p.human_radius_m)])
+        self._read = batch.Buffer()
+        self._write = batch.Buffer()
+        self._pos = np.zeros((n_bodies, 2))
+        self._vel = np.zeros((n_bodies, 2))
+        self._alive = np.zeros(n_bodies, dtype=bool)
+        self.grid_map = self.base_map
+        self.round = 0
+        self.time_s = 0.0
+        self.wall_repairs = 0
+        self._reset_done = False
+        self._friction = 0.0
+
+    # ----------------------------------------------------------------- reset
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start an episode: doors (random-exit scenarios), then robots, then humans.
+
+        Draws, in order: the door slot (random exits), the robots' cells, the
+        humans' cells (distinct, uniformly random on the spawn regions' floor),
+        the humans' desired speeds (when ``human_speed_std_mps > 0``).
+        """
+        cfg, p = self.config, self.params
+        self.rng = rng
+        if cfg.exits != "map":
+            slot = self._door_slots[int(rng.integers(len(self._door_slots)))]
+            self.grid_map = self.base_map.with_exits((slot,))
+        geometry = self._geometry_for(self.grid_map)
+        self.geometry = geometry
+        grid_map = self.grid_map
+        cols = grid_map.shape[1]
+        free_robot = np.flatnonzero((grid_map.robot_spawn & grid_map.floor).ravel())
+        robot_cells = rng.choice(free_robot, size=self.n_robots, replace=False)
+        free_human = np.flatnonzero((grid_map.human_spawn & grid_map.floor).ravel())
+        free_human = np.setdiff1d(free_human, robot_cells, assume_unique=True)
+        if len(free_human) < self.n_humans:
+            raise MapError(grid_map.source, None, None,
+                           f"{len(free_human)} human spawn cells left by the robots for {self.n_humans} humans")
+        human_cells = rng.choice(free_human, size=self.n_humans, replace=False)
+        cells = np.concatenate([robot_cells, human_cells]).astype(np.int64)
+        cell = grid_map.cell_size_m
+        self._pos = np.stack([(cells % cols + 0.5) * cell, (cells // cols + 0.5) * cell], axis=1).astype(float)
+        self._vel = np.zeros_like(self._pos)
+        if p.human_speed_std_mps > 0:
+            speeds = rng.normal(p.human_speed_mps, p.human_speed_std_mps, size=self.n_humans)
+            self.human_speed_mps = np.clip(speeds, 0.5 * p.human_speed_mps, 2.0 * p.human_speed_mps)
+        else:
+            self.human_speed_mps = np.full(self.n_humans, p.human_speed_mps)
+        self._build_world()
+        self.humans = FollowerModel(geometry, vision_m=cfg.vision * cell, handicap_m=cfg.robot_handicap * cell,
+                                    random_move_prob=cfg.random_move_prob, gap_m=SQRT2 * cell,
+                                    speed_mps=self.human_speed_mps, time_gap_s=p.human_time_gap_s,
+                                    body_radius_m=self._radius, relaxation_time_s=p.relaxation_time_s)
+        n_r = self.n_robots
+        self.robot_exit_round = np.full(n_r, -1, dtype=np.int64)
+        self.human_exit_round = np.full(self.n_humans, -1, dtype=np.int64)
+        self.human_exit_time_s = np.full(self.n_humans, np.nan)
+        self._heading = np.zeros_like(self._pos)
+        self._human_target = np.full((self.n_humans, 2), np.nan)
+        self._d_prev = self._goal_distance(self._pos[:n_r])
+        self.count_exited = 0
+        self.round = 0
+        self.time_s = 0.0
+        self.wall_repairs = 0
+        self.last_step_contacts = StepContacts(np.zeros(n_r, dtype=bool), np.zeros(n_r, dtype=bool))
+        self.last_step_terms: list[dict[str, float]] = [{} for _ in range(n_r)]
+        self._v_target = np.zeros_like(self._pos)
+        self._gain = (self._mass / p.relaxation_time_s)[:, None]
+        self._max_force2 = p.max_force_n ** 2
+        self._inv_cell = 1.0 / cell
+        kind = np.where(grid_map.walls, _WALL_CELL, _FLOOR_CELL)
+        kind[grid_map.exits] = _EXIT_CELL
+        self._cell_kind = kind.ravel().astype(np.int8)
+        self._base_codes = np.where(grid_map.walls, WALL, 0).astype(np.uint8)
+        self._base_codes[grid_map.exits] = EXIT
+        self._reset_done = True
+
+    def _geometry_for(self, grid_map: GridMap) -> WorldGeometry:
+        key = tuple(grid_map.exit_cells)
+        geometry = self._geometries.get(key)
+        if geometry is None:
+            geometry = self._geometries[key] = WorldGeometry.build(grid_map, self.params.human_radius_m)
+        return geometry
+
+    def _build_world(self) -> None:
+        """A fresh space with the cached static world and one body per robot and human."""
+        p = self.params
+        space, self._wall_shapes = build_space(self.geometry)
+        self._bodies: list[pymunk.Body] = []
+        self._shapes: list[pymunk.Shape] = []
+        robot_of_shape: dict[pymunk.Shape, int] = {}
+        for i, (x, y) in enumerate(self._pos):
+            is_robot = i < self.n_robots
+            body = pymunk.Body(float(self._mass[i]), math.inf)
+            body.position = (float(x), float(y))
+            shape = pymunk.Circle(body, float(self._radius[i]))
+            shape.collision_type = ROBOT_TYPE if is_robot else HUMAN_TYPE
+            shape.filter = ROBOT_FILTER if is_robot else HUMAN_FILTER
+            shape.friction = self._friction
+            shape.elasticity = 0.0
+            space.add(body, shape)
+            self._bodies.append(body)
+            self._shapes.append(shape)
+            if is_robot:
+                robot_of_shape[shape] = i
+        self._ids = np.array([b.id for b in self._bodies], dtype=np.uintp)
+        self._id_order = np.argsort(self._ids)
+        self._alive = np.ones(len(self._bodies), dtype=bool)
+        self._contact_body = np.zeros(self.n_robots, dtype=bool)
+        self._contact_wall = np.zeros(self.n_robots, dtype=bool)
+        contact_body, contact_wall = self._contact_body, self._contact_wall
+
+        def on_robot_body(arbiter: pymunk.Arbiter, _space: pymunk.Space, _data: object) -> None:
+            for shape in arbiter.shapes:
+                index = robot_of_shape.get(shape)
+                if index is not None:
+                    contact_body[index] = True
+
+        def on_robot_wall(arbiter: pymunk.Arbiter, _space: pymunk.Space, _data: object) -> None:
+            for shape in arbiter.shapes:
+                index = robot_of_shape.get(shape)
+                if index is not None:
+                    contact_wall[index] = True
+
+        space.on_collision(ROBOT_TYPE, ROBOT_TYPE, begin=on_robot_body)
+        space.on_collision(ROBOT_TYPE, HUMAN_TYPE, begin=on_robot_body)
+        space.on_collision(ROBOT_TYPE, WALL_TYPE, begin=on_robot_wall)
+        self.space = space
+        self._refresh_records()
+
+    def _refresh_records(self) -> None:
+        """Map the batch API's records (native body order) to body indices."""
+        self._read.clear()
+        batch.get_space_bodies(self.space, batch.BodyFields.BODY_ID, self._read)
+        record_ids = np.frombuffer(self._read.int_buf(), dtype=np.uintp)
+        sorted_ids = self._ids[self._id_order]
+        where = np.clip(np.searchsorted(sorted_ids, record_ids), 0, max(len(sorted_ids) - 1, 0))
+        if len(sorted_ids):
+            agent = np.where(sorted_ids[where] == record_ids, self._id_order[where], -1)
+        else:
+            agent = np.full(len(record_ids), -1)
+        self._record_rows = np.flatnonzero(agent >= 0)
+        self._record_bodies = agent[self._record_rows].astype(np.int64)
+        self._force_records = np.zeros(2 * len(record_ids))
+        self._write.set_float_buf(self._force_records)
+
+    # ------------------------------------------------------------ properties
+    @property
+    def robot_inside(self) -> np.ndarray:
+        """``(n_robots,)`` True while the robot is in the building."""
+        return self._alive[: self.n_robots]
+
+    @property
+    def human_inside(self) -> np.ndarray:
+        """``(n_humans,)`` True while the human is in the building."""
+        return self._alive[self.n_robots:]
+
+    @property
+    def turn(self) -> int:
+        """Robot turns counted toward ``max_cycles``: rounds times robots."""
+        return self.round * self.n_robots
+
+    @property
+    def all_robots_exited(self) -> bool:
+        """True when every robot has left the building (vacuously with no robots)."""
+        return not self.robot_inside.any()
+
+    @property
+    def truncated(self) -> bool:
+        """True when ``max_cycles`` turns are counted with robots still inside."""
+        return not self.all_robots_exited and self.turn >= self.config.max_cycles
+
+    @property
+    def episode_over(self) -> bool:
+        """True once every robot exited or ``max_cycles`` turns are counted."""
+        return self.all_robots_exited or self.turn >= self.config.max_cycles
+
+    @property
+    def robot_xy(self) -> np.ndarray:
+        """``(n_robots, 2)`` positions (last position if exited); a view."""
+        return self._pos[: self.n_robots]
+
+    @property
+    def human_xy(self) -> np.ndarray:
+        """``(n_humans, 2)`` positions (last position if exited); a view."""
+        return self._pos[self.n_robots:]
+
+    def check_action(self, robot: int, action: object) -> int:
+        """Validate an action for ``robot``; return it as an int (see :func:`evac2d.controller.check_action`)."""
+        return check_action(robot, action)
+
+    # ------------------------------------------------------------------ step
+    def step_round(self, actions: Sequence[int | None]) -> np.ndarray:
+        """One decision step for all robots at once, humans included.
+
+        Args:
+            actions: One action per robot; ``None`` (or anything) for robots
+                already exited. All are validated before anything changes.
+
+        Returns:
+            ``(n_robots,)`` float rewards; 0.0 for robots exited before this step.
+
+        Raises:
+            RuntimeError: Called before :meth:`reset`.
+            ValueError: Wrong number of actions or an invalid action (names the robot).
+        """
+        if not self._reset_done:
+            raise RuntimeError("call reset(rng) before step_round")
+        n_r = self.n_robots
+        was_inside = self.robot_inside.copy()
+        checked = check_actions(actions, was_inside)
+        v_cmd = velocity_commands(checked, self.params.robot_max_speed_mps)
+        v_cmd[~was_inside] = 0.0
+        decisions = self._decide_humans()
+        start_pos = self._pos.copy()
+        self._contact_body[:] = False
+        self._contact_wall[:] = False
+        exited_before = ~self._alive
+        for _ in range(self.n_substeps):
+            self._substep(v_cmd, decisions)
+        exited_now = ~self._alive & ~exited_before
+        moved = self._pos - start_pos
+        dist = np.sqrt((moved * moved).sum(axis=1))
+        heading = np.divide(moved, dist[:, None], out=np.zeros_like(moved), where=dist[:, None] > 1e-12)
+        heading[dist <= _MOVED_FRACTION * self.grid_map.cell_size_m] = 0.0
+        self._heading = heading
+        rewards = self._rewards(was_inside, exited_now[:n_r])
+        self.count_exited = int(exited_now[n_r:].sum())
+        self.last_step_contacts = StepContacts(self._contact_body.copy(), self._contact_wall.copy())
+        self.round += 1
+        return rewards
+
+    def _decide_humans(self) -> HumanDecisions:
+        n_h = self.n_humans
+        rng = self.rng
+        uniform = rng.random(n_h)
+        random_action = rng.integers(0, 9, size=n_h)
+        space = self.space
+        decisions = self.humans.decide(
+            self.human_xy, self.human_inside, self.robot_xy, self.robot_inside,
+            lambda a, b: has_line_of_sight(space, a, b), uniform, random_action)
+        self._human_target = decisions.target_xy
+        return decisions
+
+    def _substep(self, v_cmd: np.ndarray, decisions: HumanDecisions) -> None:
+        n_r = self.n_robots
+        p = self.params
+        v_target = self._v_target
+        v_target[:n_r] = v_cmd
+        v_target[n_r:] = self.humans.desired_velocity(decisions, self._pos[n_r:], self._pos[:n_r])
+        force = (v_target - self._vel) * self._gain
+        magnitude2 = force[:, 0] * force[:, 0] + force[:, 1] * force[:, 1]
+        if magnitude2.max(initial=0.0) > self._max_force2:
+            force = relaxation_force(self._mass, v_target, self._vel, p.relaxation_time_s, p.max_force_n)
+        self._force_records.reshape(-1, 2)[self._record_rows] = force[self._record_bodies]
+        batch.set_space_bodies(self.space, batch.BodyFields.FORCE, self._write)
+        previous = self._pos.copy()
+        self.space.step(self.substep_dt_s)
+        self.time_s += self.substep_dt_s
+        self._read.clear()
+        batch.get_space_bodies(self.space, _READ, self._read)
+        data = np.frombuffer(self._read.float_buf(), dtype=float).reshape(-1, 4)[self._record_rows]
+        bodies = self._record_bodies
+        self._pos[bodies] = data[:, :2]
+        self._vel[bodies] = data[:, 2:]
+        self._check_positions(previous)
+
+    def _check_positions(self, previous: np.ndarray) -> None:
+        """Repair centres in walls or off the map; remove bodies whose centre is in an exit."""
+        rows, cols = self.grid_map.shape
+        ij = np.floor(self._pos * self._inv_cell)
+        col, row = ij[:, 0], ij[:, 1]
+        if ij.min() >= 0 and col.max() < cols and row.max() < rows:  # the usual case
+            kind = self._cell_kind[(row * cols + col).astype(np.int64)] * self._alive
+            if not kind.any():
+                return
+        else:
+            on_map = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+            flat = np.where(on_map, row * cols + col, 0).astype(np.int64)
+            kind = self._cell_kind[flat]
+            kind[~on_map] = _WALL_CELL
+            kind = kind * self._alive
+        alive = self._alive
+        bad = kind == _WALL_CELL
+        if bad.any():
+            for i in np.flatnonzero(bad):
+                body = self._bodies[i]
+                body.position = (float(previous[i, 0]), float(previous[i, 1]))
+                body.velocity = (0.0, 0.0)
+                self._pos[i] = previous[i]
+                self._vel[i] = 0.0
+            self.wall_repairs += int(bad.sum())
+        leaving = alive & (kind == _EXIT_CELL)
+        if leaving.any():
+            n_r = self.n_robots
+            for i in np.flatnonzero(leaving):
+                self.space.remove(self._bodies[i], self._shapes[i])
+                self._alive[i] = False
+                self._vel[i] = 0.0
+                if i < n_r:
+                    self.robot_exit_round[i] = self.round
+                else:
+                    self.human_exit_round[i - n_r] = self.round
+                    self.human_exit_time_s[i - n_r] = self.time_s
+            self._refresh_records()
+
+    # --------------------------------------------------------------- rewards
+    def _goal_distance(self, xy: np.ndarray) -> np.ndarray:
+        """Distance in cells from each point to the nearest exit cell centre."""
+        centres = self.geometry.exit_centres
+        d = xy[:, None, :] - centres[None, :, :]
+        return np.sqrt((d * d).sum(axis=2)).min(axis=1) / self.grid_map.cell_size_m
+
+    def _rewards(self, was_inside: np.ndarray, exited_now: np.ndarray) -> np.ndarray:
+        cfg = self.config
+        weights = cfg.rewards
+        n_r = self.n_robots
+        rewards = np.zeros(n_r)
+        terms_out: list[dict[str, float]] = [{} for _ in range(n_r)]
+        d_now = self._goal_distance(self.robot_xy) if n_r else np.zeros(0)
+        shaping = bool(weights.num_follow or weights.collect or weights.hum_dist)
+        cell = self.grid_map.cell_size_m
+        humans_cells = self.human_xy[self.human_inside] / cell
+        for i in np.flatnonzero(was_inside):
+            if exited_now[i]:
+                terms = {"exit": 1.0}
+            elif self._contact_body[i]:
+                terms = {"collide": -1.0}
+            elif self._contact_wall[i]:
+                terms = {"wall": -1.0}
+            else:
+                terms = {"goal": goal_term(float(self._d_prev[i]), float(d_now[i]), cfg.goal_offset)}
+                if self.count_exited > 0:
+                    terms["count_exited"] = float(self.count_exited)
+                if weights.penalty:
+                    terms["penalty"] = -1.0
+                if shaping:
+                    terms.update(shaping_terms(self.robot_xy[i] / cell, humans_cells, cfg.collect_distance,
+                                               float(max(self.grid_map.shape)), weights))
+            rewards[i] = combine(terms, weights)
+            terms_out[i] = terms
+        self._d_prev = d_now
+        self.last_step_terms = terms_out
+        return rewards
+
+    # -------------------------------------------------------------- views
+    def code_grid(self) -> np.ndarray:
+        """The paper's ``(rows, cols)`` uint8 code grid rasterised from the centres (a copy).
+
+        A body's cell is ``floor(position / cell_size)``; a robot wins over a human.
+        """
+        codes = self._base_codes.copy()
+        rows, cols = codes.shape
+        cell = self.grid_map.cell_size_m
+        for mask, code in ((self.human_inside, HUMAN), (self.robot_inside, ROBOT)):
+            xy = (self.human_xy if code == HUMAN else self.robot_xy)[mask]
+            if len(xy):
+                r = np.clip(np.floor(xy[:, 1] / cell).astype(np.int64), 0, rows - 1)
+                c = np.clip(np.floor(xy[:, 0] / cell).astype(np.int64), 0, cols - 1)
+                codes[r, c] = code
+        return codes
+
+    def snapshot(self) -> Snapshot:
+        """A read-only view of the current state (copies)."""
+        n_r = self.n_robots
+        p = self.params
+        return Snapshot(
+            mode="physics", grid_map=self.grid_map, round=self.round, turn=self.turn, time_s=self.time_s,
+            robot_xy=self._pos[:n_r].copy(), robot_inside=self.robot_inside.copy(),
+            robot_heading=self._heading[:n_r].copy(),
+            human_xy=self._pos[n_r:].copy(), human_inside=self.human_inside.copy(),
+            human_heading=self._heading[n_r:].copy(),
+            human_target_xy=np.where(self.human_inside[:, None], self._human_target, np.nan),
+            human_exit_round=self.human_exit_round.copy(),
+            robot_radius_m=p.robot_radius_m, human_radius_m=p.human_radius_m,
+            vision_m=self.config.vision * self.grid_map.cell_size_m,
+        )

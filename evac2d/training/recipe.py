@@ -1,0 +1,224 @@
+"""Training recipes: one TOML file describes one training run.
+
+A recipe file looks like this (``policies/paper_baseline_dqn.toml``)::
+
+    algorithm = "DQN"            # "DQN", "PPO" or "A2C" (Stable-Baselines3)
+    mode = "grid"                # "grid" or "physics"
+    observation = "paper"        # goes into the scenario
+    total_steps = 800_000        # SB3 timesteps: robot turns over all slots
+    n_envs = 8                   # parallel env copies (each has n_robots slots)
+    seed = 0
+    checkpoint_interval = 50_000 # steps between checkpoints
+    eval_episodes = 500          # final evaluation (deterministic policy)
+    eval_max_cycles = 1000       # max_cycles of the final evaluation
+
+    [scenario]                   # ScenarioConfig fields, or preset = "..."
+    preset = "baseline"
+    max_cycles = 10000
+
+    [hyperparameters]            # keyword arguments of the SB3 constructor
+    learning_rate = 1e-4
+    policy_kwargs = { net_arch = [64, 64] }
+
+Unknown keys fail with :class:`~evac2d.config.ConfigError` naming the key,
+the file and the valid keys; hyperparameter names are checked against the
+algorithm's ``__init__`` signature.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from evac2d.config import ConfigError, ScenarioConfig
+
+ALGORITHMS = ("DQN", "PPO", "A2C")
+MODES = ("grid", "physics")
+RESERVED_HYPERPARAMETERS = {
+    "policy": "the recipe's 'policy' key",
+    "env": "the recipe (scenario, mode, n_envs)",
+    "seed": "the recipe's 'seed' key",
+    "tensorboard_log": "run_training (the run folder)",
+    "_init_setup_model": "Stable-Baselines3",
+    "replay_buffer_class": "run_training (LiveSlotReplayBuffer)",
+    "rollout_buffer_class": "run_training (LiveSlotRolloutBuffer)",
+}
+"""Constructor arguments a recipe may not set, and who sets them."""
+
+
+def algorithm_class(name: str) -> type:
+    """The Stable-Baselines3 class of ``name`` (``"DQN"``, ``"PPO"``, ``"A2C"``)."""
+    import stable_baselines3
+
+    if name not in ALGORITHMS:
+        raise ConfigError(f"unknown algorithm {name!r}; valid: {', '.join(ALGORITHMS)}")
+    return getattr(stable_baselines3, name)
+
+
+def valid_hyperparameters(algorithm: str) -> list[str]:
+    """Names a recipe's ``[hyperparameters]`` table may hold for ``algorithm``."""
+    params = inspect.signature(algorithm_class(algorithm).__init__).parameters
+    return sorted(p for p in params if p != "self" and p not in RESERVED_HYPERPARAMETERS
+                  and params[p].kind not in (inspect.Parameter.VAR_KEYWORD, inspect.Parameter.VAR_POSITIONAL))
+
+
+@dataclass(frozen=True)
+class TrainingRecipe:
+    """One training run.
+
+    Attributes:
+        scenario: The training scenario (``observation`` already applied).
+        mode: ``"grid"`` or ``"physics"``.
+        algorithm: ``"DQN"``, ``"PPO"`` or ``"A2C"``.
+        policy: SB3 policy name (``"MlpPolicy"``).
+        hyperparameters: Keyword arguments of the SB3 constructor (read-only mapping).
+        total_steps: SB3 timesteps to train (one per robot slot per step).
+        n_envs: Parallel env copies; the VecEnv has ``n_envs * n_robots`` slots.
+        seed: Seed of the run (env copy ``c`` starts from ``seed + c``).
+        checkpoint_interval: Steps between checkpoints.
+        eval_episodes: Episodes of the final evaluation (0: none).
+        eval_max_cycles: ``max_cycles`` of the final evaluation (the paper: 1000).
+        torch_threads: Threads of torch (``torch.set_num_threads``); 0 leaves torch's default.
+        source: The recipe file, if loaded from one.
+    """
+
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    mode: str = "grid"
+    algorithm: str = "DQN"
+    policy: str = "MlpPolicy"
+    hyperparameters: Mapping[str, Any] = field(default_factory=dict)
+    total_steps: int = 100_000
+    n_envs: int = 8
+    seed: int = 0
+    checkpoint_interval: int = 50_000
+    eval_episodes: int = 100
+    eval_max_cycles: int = 1000
+    torch_threads: int = 1
+    source: Path | None = None
+
+    def __post_init__(self) -> None:
+        where = f"{self.source}: " if self.source else ""
+
+        def require(ok: bool, key: str, valid: str) -> None:
+            if not ok:
+                raise ConfigError(f"{where}invalid value for {key!r}: {getattr(self, key)!r}; valid: {valid}")
+
+        require(isinstance(self.scenario, ScenarioConfig), "scenario", "a [scenario] table")
+        require(self.mode in MODES, "mode", " or ".join(repr(m) for m in MODES))
+        require(self.algorithm in ALGORITHMS, "algorithm", ", ".join(repr(a) for a in ALGORITHMS))
+        require(isinstance(self.policy, str) and self.policy != "", "policy", "an SB3 policy name such as 'MlpPolicy'")
+        for key, low in (("total_steps", 1), ("n_envs", 1), ("checkpoint_interval", 1), ("eval_episodes", 0),
+                         ("eval_max_cycles", 1), ("torch_threads", 0)):
+            value = getattr(self, key)
+            require(isinstance(value, int) and not isinstance(value, bool) and value >= low, key,
+                    f"an integer >= {low}")
+        require(isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0, "seed",
+                "an integer >= 0")
+        if not isinstance(self.hyperparameters, Mapping):
+            raise ConfigError(f"{where}[hyperparameters] must be a table")
+        valid = valid_hyperparameters(self.algorithm)
+        for key in self.hyperparameters:
+            if key in RESERVED_HYPERPARAMETERS:
+                raise ConfigError(f"{where}hyperparameter {key!r} cannot be set in a recipe; it is set by "
+                                  f"{RESERVED_HYPERPARAMETERS[key]}")
+            if key not in valid:
+                raise ConfigError(f"{where}unknown {self.algorithm} hyperparameter {key!r}; valid: {', '.join(valid)}")
+        object.__setattr__(self, "hyperparameters", MappingProxyType(dict(self.hyperparameters)))
+
+    @property
+    def name(self) -> str:
+        """The run's name: the recipe file's stem (``"recipe"`` without a file)."""
+        return self.source.stem if self.source else "recipe"
+
+    def sb3_kwargs(self) -> dict[str, Any]:
+        """The hyperparameters as SB3 takes them (lists to tuples, activation names to classes)."""
+        kwargs = {key: _to_sb3(key, value) for key, value in self.hyperparameters.items()}
+        policy_kwargs = dict(kwargs.get("policy_kwargs") or {})
+        activation = policy_kwargs.get("activation_fn")
+        if isinstance(activation, str):
+            import torch.nn
+
+            if not hasattr(torch.nn, activation):
+                raise ConfigError(f"{self.source or 'recipe'}: unknown policy_kwargs.activation_fn {activation!r}; "
+                                  "valid: a torch.nn module name such as 'ReLU' or 'Tanh'")
+            policy_kwargs["activation_fn"] = getattr(torch.nn, activation)
+        if policy_kwargs:
+            kwargs["policy_kwargs"] = policy_kwargs
+        return kwargs
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values (for the policy card): the recipe with its resolved scenario."""
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        values["scenario"] = self.scenario.to_dict()
+        values["hyperparameters"] = _plain(dict(self.hyperparameters))
+        values["source"] = str(self.source) if self.source else None
+        return values
+
+
+TOP_LEVEL_KEYS = ("algorithm", "checkpoint_interval", "eval_episodes", "eval_max_cycles", "hyperparameters",
+                  "mode", "n_envs", "observation", "policy", "scenario", "seed", "torch_threads", "total_steps")
+
+
+def recipe_from_dict(values: Mapping[str, Any], source: Path | None = None) -> TrainingRecipe:
+    """Build a recipe from the plain values of a recipe file.
+
+    Raises:
+        ConfigError: Unknown key or invalid value, naming the key and ``source``.
+    """
+    where = f"{source}: " if source else ""
+    values = dict(values)
+    unknown = sorted(set(values) - set(TOP_LEVEL_KEYS))
+    if unknown:
+        raise ConfigError(f"{where}unknown recipe key {unknown[0]!r}; valid keys: {', '.join(TOP_LEVEL_KEYS)}")
+    scenario_values = values.pop("scenario", {})
+    if not isinstance(scenario_values, Mapping):
+        raise ConfigError(f"{where}'scenario' must be a table ([scenario])")
+    scenario_values = dict(scenario_values)
+    if "observation" in values:
+        if "observation" in scenario_values:
+            raise ConfigError(f"{where}'observation' is given both at the top level and in [scenario]")
+        scenario_values["observation"] = values.pop("observation")
+    scenario = ScenarioConfig.from_dict(scenario_values, source=f"{source or 'recipe'} [scenario]")
+    hyperparameters = values.pop("hyperparameters", {})
+    return TrainingRecipe(scenario=scenario, hyperparameters=hyperparameters, source=source, **values)
+
+
+def load_recipe(path: str | Path) -> TrainingRecipe:
+    """Load a recipe TOML file.
+
+    Raises:
+        FileNotFoundError: No such file.
+        ConfigError: Malformed TOML, unknown key or invalid value (naming the file).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"recipe file not found: {path}")
+    try:
+        values = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"{path}: malformed TOML: {error}") from None
+    return recipe_from_dict(values, source=path)
+
+
+def _to_sb3(key: str, value: Any) -> Any:
+    if key == "train_freq" and isinstance(value, list):
+        return tuple(value)
+    if isinstance(value, Mapping):
+        return {k: _to_sb3(k, v) for k, v in value.items()}
+    return value
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return repr(value)

@@ -1,0 +1,296 @@
+"""Running a training recipe: the model, logs, checkpoints, resume and the policy card.
+
+``run_training("policies/paper_baseline_dqn.toml")`` writes, next to the recipe:
+
+* ``paper_baseline_dqn.zip``: the final policy (SB3 zip; no replay buffer inside);
+* ``paper_baseline_dqn.json``: the card (recipe, library versions, git commit,
+  wall time, steps, steps per second, final evaluation);
+* ``paper_baseline_dqn.run/``: ``progress.csv`` (SB3's CSV log),
+  ``tensorboard/`` (if tensorboard is installed) and ``checkpoints/`` with
+  ``paper_baseline_dqn_<steps>_steps.zip`` every ``checkpoint_interval``
+  steps (each a complete policy that ``DQN.load`` loads) and, for DQN, the
+  latest replay buffer ``paper_baseline_dqn_replay_buffer_<steps>_steps.pkl``.
+
+Ctrl-C (``KeyboardInterrupt``) saves a checkpoint and returns
+(``TrainingResult.interrupted``); a killed run loses at most one checkpoint
+interval. ``resume=True`` continues from the latest checkpoint: the step
+counter, hence the learning-rate and exploration schedules (which SB3
+computes from ``num_timesteps / total``), and the replay buffer are as they
+were. The env copies restart fresh episodes, seeded with ``seed +
+num_timesteps`` (and the global generators likewise), so a resumed run is
+reproducible but not bitwise equal to an uninterrupted one.
+
+No ``VecNormalize`` is used (the paper's observation is a small-integer
+grid), so a checkpoint is just the zip.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import platform
+import shutil
+import subprocess
+import time
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.logger import CSVOutputFormat, KVWriter, Logger
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+from evac2d.training.buffers import LiveSlotReplayBuffer, LiveSlotRolloutBuffer
+from evac2d.training.callbacks import (DeadSlotCallback, PeriodicCheckpointCallback, TqdmProgressCallback,
+                                       latest_checkpoint, save_checkpoint)
+from evac2d.training.recipe import TrainingRecipe, algorithm_class, load_recipe
+from evac2d.training.vec_env import ParallelVecEnv, make_vec_env
+
+
+@dataclass(frozen=True)
+class RunPaths:
+    """Where a recipe's outputs go (next to the recipe, named after it)."""
+
+    policy: Path
+    card: Path
+    run: Path
+    checkpoints: Path
+    tensorboard: Path
+    progress_csv: Path
+
+    @classmethod
+    def for_recipe(cls, recipe_path: Path) -> RunPaths:
+        base = recipe_path.with_suffix("")
+        run = base.with_name(base.name + ".run")
+        return cls(policy=base.with_name(base.name + ".zip"), card=base.with_name(base.name + ".json"), run=run,
+                   checkpoints=run / "checkpoints", tensorboard=run / "tensorboard",
+                   progress_csv=run / "progress.csv")
+
+
+@dataclass(frozen=True)
+class TrainingResult:
+    """What :func:`run_training` produced.
+
+    Attributes:
+        model: The trained (or interrupted) model.
+        paths: The output paths.
+        steps: ``num_timesteps`` at the end.
+        interrupted: True if Ctrl-C stopped the run (a checkpoint was saved, no card).
+        card: The card's content (None when interrupted).
+        checkpoint: The last checkpoint written.
+    """
+
+    model: BaseAlgorithm
+    paths: RunPaths
+    steps: int
+    interrupted: bool
+    card: dict[str, Any] | None
+    checkpoint: Path | None
+
+
+class _DumpLogsCallback(BaseCallback):
+    """Dumps an off-policy model's logs every ``interval`` steps.
+
+    SB3's off-policy ``log_interval`` counts episodes, and every dead-slot step
+    ends an "episode", so logging by episodes would dump on nearly every step.
+    """
+
+    def __init__(self, interval: int) -> None:
+        super().__init__()
+        self.interval = interval
+        self._next = 0
+
+    def _on_training_start(self) -> None:
+        self._next = self.model.num_timesteps + self.interval
+
+    def _on_step(self) -> bool:
+        if self.model.num_timesteps >= self._next and isinstance(self.model, OffPolicyAlgorithm):
+            self._next = self.model.num_timesteps + self.interval
+            self.model.dump_logs()
+        return True
+
+
+def run_training(recipe_path: str | Path, resume: bool = False, *, callbacks: Sequence[BaseCallback] = (),
+                 progress_bar: bool = True, verbose: int = 0) -> TrainingResult:
+    """Train the policy a recipe file describes (see the module docs for the outputs).
+
+    Args:
+        recipe_path: The recipe TOML file; outputs go next to it, named after it.
+        resume: Continue from the latest checkpoint in the run folder.
+        callbacks: Extra SB3 callbacks (e.g. for tests).
+        progress_bar: Show a tqdm bar with steps/s and time remaining.
+        verbose: SB3 verbosity.
+
+    Raises:
+        FileNotFoundError: No recipe file, or ``resume`` without a checkpoint.
+        ConfigError: An invalid recipe (the message names the file and key).
+    """
+    recipe_path = Path(recipe_path)
+    recipe = load_recipe(recipe_path)
+    return train_recipe(recipe, RunPaths.for_recipe(recipe_path), resume=resume, callbacks=callbacks,
+                        progress_bar=progress_bar, verbose=verbose)
+
+
+def build_model(recipe: TrainingRecipe, env: ParallelVecEnv, tensorboard: bool = False,
+                verbose: int = 0) -> BaseAlgorithm:
+    """A fresh SB3 model of the recipe on ``env`` (with the live-slot buffers)."""
+    cls = algorithm_class(recipe.algorithm)
+    kwargs = recipe.sb3_kwargs()
+    if recipe.algorithm == "DQN":
+        kwargs["replay_buffer_class"] = LiveSlotReplayBuffer
+    else:
+        kwargs["rollout_buffer_class"] = LiveSlotRolloutBuffer
+    kwargs.setdefault("device", "cpu")
+    return cls(recipe.policy, env, seed=recipe.seed, verbose=verbose, **kwargs)
+
+
+def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
+                 callbacks: Sequence[BaseCallback] = (), progress_bar: bool = True,
+                 verbose: int = 0) -> TrainingResult:
+    """Train ``recipe`` writing to ``paths``; see :func:`run_training`."""
+    import torch
+
+    if recipe.torch_threads:
+        torch.set_num_threads(recipe.torch_threads)
+    paths.checkpoints.mkdir(parents=True, exist_ok=True)
+    env = make_vec_env(recipe.scenario, recipe.mode, recipe.n_envs, recipe.seed)
+    resumed_from = 0
+    if resume:
+        latest = latest_checkpoint(paths.checkpoints)
+        if latest is None:
+            raise FileNotFoundError(f"cannot resume: no checkpoint in {paths.checkpoints}")
+        checkpoint, resumed_from, replay_buffer = latest
+        cls = algorithm_class(recipe.algorithm)
+        model = cls.load(str(checkpoint), env=env, device="cpu", verbose=verbose)
+        if model.num_timesteps != resumed_from:
+            raise ValueError(f"{checkpoint}: holds {model.num_timesteps} steps, its name says {resumed_from}")
+        if isinstance(model, OffPolicyAlgorithm):
+            if replay_buffer is None:
+                raise FileNotFoundError(f"cannot resume {checkpoint}: its replay buffer "
+                                        f"({paths.checkpoints}/*_replay_buffer_{resumed_from}_steps.pkl) is missing")
+            model.load_replay_buffer(str(replay_buffer))
+        model.set_random_seed(recipe.seed + resumed_from)
+        if paths.progress_csv.exists():
+            paths.progress_csv.rename(paths.run / f"progress.before_{resumed_from}.csv")
+    else:
+        _clear_run(paths)
+        model = build_model(recipe, env, verbose=verbose)
+    model.set_logger(_make_logger(paths))
+
+    checkpointer = PeriodicCheckpointCallback(paths.checkpoints, recipe.name, recipe.checkpoint_interval)
+    all_callbacks: list[BaseCallback] = [DeadSlotCallback(), checkpointer]
+    if isinstance(model, OffPolicyAlgorithm):
+        all_callbacks.append(_DumpLogsCallback(max(recipe.total_steps // 200, env.num_envs)))
+    if progress_bar:
+        all_callbacks.append(TqdmProgressCallback())
+    all_callbacks.extend(callbacks)
+    remaining = recipe.total_steps - model.num_timesteps
+    start = time.perf_counter()
+    interrupted = False
+    if remaining > 0:
+        try:
+            model.learn(total_timesteps=remaining, callback=CallbackList(all_callbacks),
+                        reset_num_timesteps=not resume, log_interval=None if isinstance(model, OffPolicyAlgorithm)
+                        else 1, progress_bar=False)
+        except KeyboardInterrupt:
+            interrupted = True
+    wall = time.perf_counter() - start
+    trained = int(model.num_timesteps) - resumed_from
+    checkpoint = save_checkpoint(model, paths.checkpoints, recipe.name)
+    model.logger.close()
+    if interrupted:
+        print(f"interrupted at {model.num_timesteps} steps; checkpoint saved to {checkpoint}; "
+              f"continue with resume=True (evac2d train {recipe.source or 'RECIPE'} --resume)")
+        return TrainingResult(model, paths, int(model.num_timesteps), True, None, checkpoint)
+    model.save(str(paths.policy))
+    evaluation = None
+    if recipe.eval_episodes:
+        try:
+            evaluation = final_evaluation(model, recipe)
+        except Exception as error:  # the policy is saved; a failing evaluation must not lose the run
+            warnings.warn(f"final evaluation of {recipe.name} failed: {error!r}; the card records the error")
+            evaluation = {"error": repr(error)}
+    card = {
+        "name": recipe.name,
+        "recipe": recipe.to_dict(),
+        "versions": library_versions(),
+        "git_commit": git_commit(recipe.source.parent if recipe.source else Path.cwd()),
+        "steps": int(model.num_timesteps),
+        "resumed_from_steps": resumed_from,
+        "wall_time_s": round(wall, 2),
+        "steps_per_second": round(trained / wall, 1) if wall > 0 else None,
+        "evaluation": evaluation,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    paths.card.write_text(json.dumps(card, indent=2, default=str) + "\n", encoding="utf-8")
+    return TrainingResult(model, paths, int(model.num_timesteps), False, card, checkpoint)
+
+
+def final_evaluation(model: BaseAlgorithm, recipe: TrainingRecipe, episodes: int | None = None,
+                     seed: int | None = None) -> dict[str, Any]:
+    """The card's evaluation: deterministic policy, ``eval_max_cycles``, via :func:`evac2d.evaluate.evaluate`.
+
+    Returns:
+        ``{"episodes", "seed", "mode", "max_cycles", "metrics": aggregate}``.
+    """
+    from evac2d.evaluate import evaluate
+    from evac2d.metrics import aggregate
+    from evac2d.policies import SB3Policy
+
+    episodes = recipe.eval_episodes if episodes is None else episodes
+    seed = 10_000 + recipe.seed if seed is None else seed  # episodes disjoint from training's first resets
+    scenario = dataclasses.replace(recipe.scenario, max_cycles=recipe.eval_max_cycles)
+    results = evaluate(SB3Policy(model, name=recipe.name), scenario=scenario, mode=recipe.mode,
+                       episodes=episodes, seed=seed)
+    return {"episodes": episodes, "seed": seed, "mode": recipe.mode, "max_cycles": recipe.eval_max_cycles,
+            "metrics": aggregate(results)}
+
+
+def library_versions() -> dict[str, str | None]:
+    """Versions of evac2d, SB3, torch, PettingZoo, pymunk, numpy and Python."""
+    from importlib import metadata
+
+    versions: dict[str, str | None] = {}
+    for name in ("evac2d", "stable-baselines3", "torch", "pettingzoo", "gymnasium", "pymunk", "numpy"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    versions["python"] = platform.python_version()
+    return versions
+
+
+def git_commit(folder: Path) -> str | None:
+    """``git rev-parse HEAD`` in ``folder``, or None outside a repository / without git."""
+    if shutil.which("git") is None:
+        return None
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=folder, capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else None
+
+
+def _make_logger(paths: RunPaths) -> Logger:
+    formats: list[KVWriter] = [CSVOutputFormat(str(paths.progress_csv))]
+    try:
+        from stable_baselines3.common.logger import TensorBoardOutputFormat
+
+        formats.append(TensorBoardOutputFormat(str(paths.tensorboard)))
+    except (ImportError, AssertionError):  # tensorboard not installed: CSV only
+        pass
+    return Logger(folder=str(paths.run), output_formats=formats)
+
+
+def _clear_run(paths: RunPaths) -> None:
+    """A fresh (not resumed) run starts without the previous run's checkpoints and logs."""
+    for pattern in ("*_steps.zip", "*_steps.pkl", "*.tmp"):
+        for old in paths.checkpoints.glob(pattern):
+            old.unlink()
+    for old in paths.run.glob("progress*.csv"):
+        old.unlink()
+    if paths.tensorboard.exists():
+        shutil.rmtree(paths.tensorboard)

@@ -1,0 +1,66 @@
+"""Smoke tests of the ``evac2d`` command: help, each subcommand, one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from evac2d.cli import main
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "evac2d.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("command", ["run", "evaluate", "compare", "maps", "render", "train", "bench"])
+def test_help_of_every_subcommand(command, capsys):
+    with pytest.raises(SystemExit) as info:
+        main([command, "--help"])
+    assert info.value.code == 0
+    assert f"usage: evac2d {command}" in capsys.readouterr().out
+
+
+def test_evaluate_json_has_every_metric(capsys):
+    assert main(["evaluate", "--policy", "guide", "--episodes", "3", "--json", "--quiet"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    for name in ("steps", "rounds", "exited_pct", "exited_paper_pct", "exit_round_mean", "exit_round_max",
+                 "robots_inside", "truncated"):
+        assert set(summary[name]) == {"mean", "std", "ci95", "n"}
+    assert summary["steps"]["n"] == 3
+
+
+def test_evaluate_csv_and_table(capsys):
+    assert main(["evaluate", "--policy", "guide", "--map", "two_exits", "--episodes", "2", "--csv", "--quiet",
+                 "--set", "n_humans=4"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].startswith("episode,seed,steps") and len(lines) == 3
+
+
+def test_maps_list_and_show(capsys):
+    assert main(["maps", "list"]) == 0
+    assert "layout_3" in capsys.readouterr().out
+    assert main(["maps", "show", "baseline"]) == 0
+    assert "#EE#################" in capsys.readouterr().out
+
+
+def test_wrong_arguments_give_one_line_errors(tmp_path):
+    broken = tmp_path / "broken.map"
+    broken.write_text("name: b\n\n#EE##\n#.?.#\n#####\n")
+    cases = [
+        (["evaluate", "--map", str(broken), "--episodes", "1"], f"{broken}:4:3: unknown cell character"),
+        (["evaluate", "--set", "n_humanz=3", "--episodes", "1"], "unknown scenario key 'n_humanz'"),
+        (["evaluate", "--policy", "nowhere.zip", "--episodes", "1"], "policy file not found"),
+        (["evaluate", "--scenario", "no_such_preset", "--episodes", "1"], "unknown preset"),
+        (["render", "--size", "big"], "--size must look like 600x600"),
+    ]
+    for args, fragment in cases:
+        result = run_cli(*args)
+        assert result.returncode == 2, (args, result.stderr)
+        assert "Traceback" not in result.stderr
+        last = result.stderr.strip().splitlines()[-1]
+        assert fragment in last, (args, result.stderr)
+    result = run_cli("evaluate", "--episodes", "0")
+    assert result.returncode == 2 and "must be >= 1" in result.stderr and "Traceback" not in result.stderr
