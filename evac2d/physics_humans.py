@@ -99,7 +99,8 @@ class FollowerModel:
         body_radius_m: ``(m + n,)`` radii of the robots then the humans (for the rule).
         relaxation_time_s: The driving force's time constant; a follower's speed
             toward its robot is at most the remaining distance (beyond ``gap_m``)
-            over twice this time, so it comes to rest at the gap without overshoot.
+            over three times this time (near critical damping), so it comes to rest at
+            the gap with little overshoot.
     """
 
     def __init__(self, geometry: WorldGeometry, vision_m: float, handicap_m: float,
@@ -119,7 +120,7 @@ class FollowerModel:
             self._reach_m = 2.0 * float(np.max(body_radius_m)) + time_gap_s * float(np.max(speed_mps, initial=0.0))
         cell = geometry.grid_map.cell_size_m
         self.cell_size_m = cell
-        self.brake_time_s = 2.0 * relaxation_time_s
+        self.brake_time_s = 3.0 * relaxation_time_s
         self._aim_offset = geometry.door_normals * (0.5 * cell)
 
     def decide(self, human_xy: np.ndarray, human_inside: np.ndarray, robot_xy: np.ndarray,

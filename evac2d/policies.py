@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any, Protocol
@@ -168,7 +169,12 @@ def load_policy(spec: str | Path, observation_space: Any = None, n_actions: int 
             kwargs["buffer_size"] = 1
     elif algorithm == "DQN":
         kwargs["buffer_size"] = 1  # evaluation needs no replay buffer
-    model = cls.load(str(path), **kwargs)
+    with warnings.catch_warnings():
+        # legacy files: numpy.core pickles and a truncated optimizer state, harmless for acting
+        warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.filterwarnings("ignore", message=".*saved with SB3 < 2.4.0.*")
+        warnings.filterwarnings("ignore", message=".*Could not deserialize object.*")
+        model = cls.load(str(path), **kwargs)
     normalizer = _load_normalizer(path)
     return SB3Policy(model, name=path.stem, normalizer=normalizer)
 

@@ -2,8 +2,8 @@
 
 The bounds are those of ``shared/reference/README.md`` (steps +-5, both
 percentages +-3 points around the reference implementation's figures). The
-episodes use fixed seeds, so the figures are the same on every run; the full
-500-episode check is ``evac2d evaluate --policy ... --episodes 500``.
+500 episodes use fixed seeds (0..499), so the figures are the same on every
+run; ``evac2d evaluate --policy ... --episodes 500`` prints the same table.
 """
 
 from __future__ import annotations
