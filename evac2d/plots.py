@@ -15,14 +15,14 @@ from __future__ import annotations
 
 import csv
 import math
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+
+from evac2d.atomic import atomic_output
 
 STEPS_COLUMN = "time/total_timesteps"
 REWARD_COLUMN = "rollout/ep_rew_mean"
@@ -234,13 +234,6 @@ def _save_png(figure: Figure, path: str | Path) -> Path:
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise ValueError(f"path {str(path)!r} must end in .png")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".partial.png", dir=path.parent)
-    os.close(fd)
-    try:
-        figure.savefig(tmp_name, format="png", dpi=figure.dpi)
-        os.replace(tmp_name, path)
-    except BaseException:
-        Path(tmp_name).unlink(missing_ok=True)
-        raise
+    with atomic_output(path) as tmp:
+        figure.savefig(tmp, format="png", dpi=figure.dpi)
     return path

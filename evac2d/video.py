@@ -13,13 +13,13 @@ Example::
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from evac2d.atomic import atomic_output
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
@@ -62,36 +62,25 @@ def write_video(frames: Iterable[np.ndarray], path: str | Path, fps: float = 10)
         except ImportError as exc:  # pragma: no cover - depends on the install
             raise ImportError("writing .mp4 needs imageio-ffmpeg: pip install imageio-ffmpeg") from exc
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".partial{suffix}", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    writer: Any = None
-    try:
-        frame_iter = _checked_frames(frames, even=suffix == ".mp4")
-        first = next(frame_iter, None)
-        if first is None:
-            raise ValueError("frames: no frames to write")
-        if suffix == ".mp4":
-            writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264",
-                                        pixelformat="yuv420p", macro_block_size=1, quality=7,
-                                        ffmpeg_log_level="error")
-        else:
-            writer = imageio.get_writer(tmp, format="GIF", mode="I", duration=1000.0 / fps, loop=0)
-        writer.append_data(first)
-        for frame in frame_iter:
-            writer.append_data(frame)
-        writer.close()
-        writer = None
-        os.replace(tmp, path)
-    except BaseException:
-        if writer is not None:
-            try:
+    with atomic_output(path, suffix=f".partial{suffix}") as tmp:
+        writer: Any = None
+        try:
+            frame_iter = _checked_frames(frames, even=suffix == ".mp4")
+            first = next(frame_iter, None)
+            if first is None:
+                raise ValueError("frames: no frames to write")
+            if suffix == ".mp4":
+                writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264",
+                                            pixelformat="yuv420p", macro_block_size=1, quality=7,
+                                            ffmpeg_log_level="error")
+            else:
+                writer = imageio.get_writer(tmp, format="GIF", mode="I", duration=1000.0 / fps, loop=0)
+            writer.append_data(first)
+            for frame in frame_iter:
+                writer.append_data(frame)
+        finally:
+            if writer is not None:
                 writer.close()
-            except Exception:  # noqa: BLE001 - the original error matters more
-                pass
-        tmp.unlink(missing_ok=True)
-        raise
     return path
 
 
