@@ -25,7 +25,8 @@ from evac2d.config import ScenarioConfig, resolve_scenario
 from evac2d.engines.base import N_ACTIONS
 from evac2d.observations import observation_space, observe
 
-RENDER_MODES = ["ansi", "rgb_array"]
+RENDER_MODES = ["human", "ansi", "rgb_array"]
+"""``human`` prints the text picture to stdout (no display is needed); ``ansi`` returns it."""
 
 
 def make_config(scenario: Any = None, **fields: Any) -> ScenarioConfig:
@@ -96,12 +97,15 @@ class _EvacuationMixin:
         return self.engine.snapshot()
 
     def render(self) -> str | np.ndarray | None:
-        """A text (``ansi``) or RGB (``rgb_array``) picture of the current state."""
+        """A text (``ansi``, ``human``) or RGB (``rgb_array``) picture of the current state."""
         if self.render_mode is None:
             return None
         from evac2d import render as rendering
 
         snapshot = self.engine.snapshot()
+        if self.render_mode == "human":
+            print(rendering.render_ansi(snapshot))
+            return None
         if self.render_mode == "ansi":
             return rendering.render_ansi(snapshot)
         if self._renderer is None:
@@ -144,7 +148,8 @@ class GridAECEnv(_EvacuationMixin, AECEnv):
 
     **Arguments.** Every :class:`~evac2d.config.ScenarioConfig` field as a
     keyword, ``scenario`` (preset name or TOML path) and ``render_mode``
-    (``"ansi"`` or ``"rgb_array"``).
+    (``"human"`` prints text, ``"ansi"`` returns it, ``"rgb_array"`` returns an
+    H x W x 3 uint8 frame drawn with matplotlib's Agg backend).
 
     **Version history.** v0: first release.
     """

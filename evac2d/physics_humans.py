@@ -278,27 +278,44 @@ def front_spacing(xy: np.ndarray, direction: np.ndarray, radius: np.ndarray, pre
     if len(movers) == 0 or len(others) < 2:
         return spacing
     if len(others) <= _DENSE_LIMIT:
-        i = np.repeat(movers, len(others))
-        j = np.tile(others, len(movers))
-    else:
-        i, j = _cell_list_pairs(xy, movers, others, reach_m)
-    keep = i != j
-    i, j = i[keep], j[keep]
+        return _front_spacing_dense(xy, direction, radius, present, priority, movers, others, spacing)
+    i, j = _cell_list_pairs(xy, movers, others, reach_m)
     d = xy[j] - xy[i]
     e = direction[i]
-    along = d[:, 0] * e[:, 0] + d[:, 1] * e[:, 1]
-    lateral = np.abs(d[:, 0] * e[:, 1] - d[:, 1] * e[:, 0])
+    dx, dy = d[:, 0], d[:, 1]
     contact = radius[i] + radius[j]
-    front = (along > 0) & (lateral < contact)
+    # A body is never in front of itself (along == 0).
+    front = ((dx * e[:, 0] + dy * e[:, 1]) > 0) & (np.abs(dx * e[:, 1] - dy * e[:, 0]) < contact)
+    i, j, dx, dy, contact = i[front], j[front], dx[front], dy[front], contact[front]
     f = direction[j]
-    along_back = -(d[:, 0] * f[:, 0] + d[:, 1] * f[:, 1])
-    lateral_back = np.abs(d[:, 0] * f[:, 1] - d[:, 1] * f[:, 0])
-    mutual = (along_back > 0) & (lateral_back < contact)
+    mutual = (-(dx * f[:, 0] + dy * f[:, 1]) > 0) & (np.abs(dx * f[:, 1] - dy * f[:, 0]) < contact)
     goes_first = (priority[i] < priority[j]) | ((priority[i] == priority[j]) & (i < j))
+    blocks = ~(mutual & goes_first)
+    if blocks.any():
+        gap = np.sqrt(dx[blocks] ** 2 + dy[blocks] ** 2) - contact[blocks]
+        np.minimum.at(spacing, i[blocks], gap)
+    return spacing
+
+
+def _front_spacing_dense(xy: np.ndarray, direction: np.ndarray, radius: np.ndarray, present: np.ndarray,
+                         priority: np.ndarray, movers: np.ndarray, others: np.ndarray,
+                         spacing: np.ndarray) -> np.ndarray:
+    """:func:`front_spacing` over all pairs at once (few bodies): rows movers, columns others."""
+    d = xy[others][None, :, :] - xy[movers][:, None, :]
+    e = direction[movers][:, None, :]
+    dx, dy = d[..., 0], d[..., 1]
+    along = dx * e[..., 0] + dy * e[..., 1]
+    contact = radius[movers][:, None] + radius[others][None, :]
+    front = (along > 0) & (np.abs(dx * e[..., 1] - dy * e[..., 0]) < contact)
+    if not front.any():
+        return spacing
+    f = direction[others][None, :, :]
+    mutual = (-(dx * f[..., 0] + dy * f[..., 1]) > 0) & (np.abs(dx * f[..., 1] - dy * f[..., 0]) < contact)
+    p_i, p_j = priority[movers][:, None], priority[others][None, :]
+    goes_first = (p_i < p_j) | ((p_i == p_j) & (movers[:, None] < others[None, :]))
     front &= ~(mutual & goes_first)
-    if front.any():
-        gap = np.sqrt(d[front, 0] ** 2 + d[front, 1] ** 2) - contact[front]
-        np.minimum.at(spacing, i[front], gap)
+    gap = np.where(front, np.sqrt(dx * dx + dy * dy) - contact, np.inf)
+    spacing[movers] = gap.min(axis=1)
     return spacing
 
 

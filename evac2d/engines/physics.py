@@ -278,6 +278,10 @@ class PhysicsEngine:
             agent = np.full(len(record_ids), -1)
         self._record_rows = np.flatnonzero(agent >= 0)
         self._record_bodies = agent[self._record_rows].astype(np.int64)
+        n = len(self._bodies)
+        self._records_in_order = bool(len(self._record_bodies) == n
+                                      and (self._record_rows == np.arange(n)).all()
+                                      and (self._record_bodies == np.arange(n)).all())
         self._force_records = np.zeros(2 * len(record_ids))
         self._write.set_float_buf(self._force_records)
 
@@ -386,20 +390,28 @@ class PhysicsEngine:
         v_target[:n_r] = v_cmd
         v_target[n_r:] = self.humans.desired_velocity(decisions, self._pos[n_r:], self._pos[:n_r])
         force = (v_target - self._vel) * self._gain
-        magnitude2 = force[:, 0] * force[:, 0] + force[:, 1] * force[:, 1]
-        if magnitude2.max(initial=0.0) > self._max_force2:
+        if np.einsum("ij,ij->i", force, force).max(initial=0.0) > self._max_force2:
             force = relaxation_force(self._mass, v_target, self._vel, p.relaxation_time_s, p.max_force_n)
-        self._force_records.reshape(-1, 2)[self._record_rows] = force[self._record_bodies]
+        if self._records_in_order:
+            self._force_records[: 2 * len(force)] = force.ravel()
+        else:
+            self._force_records.reshape(-1, 2)[self._record_rows] = force[self._record_bodies]
         batch.set_space_bodies(self.space, batch.BodyFields.FORCE, self._write)
         previous = self._pos.copy()
         self.space.step(self.substep_dt_s)
         self.time_s += self.substep_dt_s
         self._read.clear()
         batch.get_space_bodies(self.space, _READ, self._read)
-        data = np.frombuffer(self._read.float_buf(), dtype=float).reshape(-1, 4)[self._record_rows]
-        bodies = self._record_bodies
-        self._pos[bodies] = data[:, :2]
-        self._vel[bodies] = data[:, 2:]
+        data = np.frombuffer(self._read.float_buf(), dtype=float).reshape(-1, 4)
+        if self._records_in_order:
+            n = len(self._pos)
+            self._pos[:] = data[:n, :2]
+            self._vel[:] = data[:n, 2:]
+        else:
+            data = data[self._record_rows]
+            bodies = self._record_bodies
+            self._pos[bodies] = data[:, :2]
+            self._vel[bodies] = data[:, 2:]
         self._check_positions(previous)
 
     def _check_positions(self, previous: np.ndarray) -> None:
