@@ -149,8 +149,8 @@ class FollowerModel:
         if n and len(geometry.door_lines):
             rows, cols = geometry.grid_map.shape
             cell = self.cell_size_m
-            r = np.clip((human_xy[:, 1] // cell).astype(np.int64), 0, rows - 1)
-            c = np.clip((human_xy[:, 0] // cell).astype(np.int64), 0, cols - 1)
+            r = np.minimum(np.maximum((human_xy[:, 1] // cell).astype(np.int64), 0), rows - 1)
+            c = np.minimum(np.maximum((human_xy[:, 0] // cell).astype(np.int64), 0), cols - 1)
             nearest, distance = nearest_on_lines(human_xy, geometry.door_lines)
             visible = geometry.exit_los[:, r, c].T & (distance <= self.vision_m) & human_inside[:, None]
             score = np.where(visible, distance, np.inf)

@@ -45,17 +45,21 @@ def _random_actions(engine: PhysicsEngine, rng: np.random.Generator) -> list[int
     return [int(a) if inside else None for a, inside in zip(draws, engine.robot_inside)]
 
 
-def bench_baseline(steps: int = 3000, seed: int = 0) -> float:
-    """Decision steps per second of the baseline scenario with random actions (resets included)."""
+def bench_baseline(steps: int = 3000, seed: int = 0) -> dict[str, float]:
+    """Decision steps per second (wall clock and CPU time) of the baseline scenario, random actions.
+
+    Episodes end at ``max_cycles`` or when all robots exited; the resets are included.
+    """
     engine = PhysicsEngine(ScenarioConfig())
     rng = np.random.default_rng(seed)
     engine.reset(rng)
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
         engine.step_round(_random_actions(engine, rng))
         if engine.episode_over:
             engine.reset(rng)
-    return steps / (time.perf_counter() - start)
+    wall, cpu = time.perf_counter() - start, time.process_time() - start_cpu
+    return {"steps_per_s": steps / wall, "steps_per_cpu_s": steps / cpu}
 
 
 def bench_crowd(n_humans: int, sim_seconds: float = 20.0, seed: int = 0) -> dict[str, float]:
@@ -67,11 +71,13 @@ def bench_crowd(n_humans: int, sim_seconds: float = 20.0, seed: int = 0) -> dict
     rng = np.random.default_rng(seed)
     engine.reset(rng)
     steps = max(1, round(sim_seconds / engine.decision_dt_s))
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
         engine.step_round(_random_actions(engine, rng))
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - start_cpu
     return {
+        "cpu_s": cpu,
+        "cpu_per_sim_s": cpu / engine.time_s,
         "humans": float(n_humans),
         "sim_s": engine.time_s,
         "wall_s": wall,
@@ -83,12 +89,18 @@ def bench_crowd(n_humans: int, sim_seconds: float = 20.0, seed: int = 0) -> dict
 
 
 def bench_physics(baseline_steps: int = 3000, crowd_sim_seconds: float = 20.0) -> dict[str, float]:
-    """All figures: baseline steps/s, 1,000-human real-time factor, cost ratio 1,000 vs 100 humans."""
+    """All figures: baseline steps/s, 1,000-human real-time factor, cost ratio 1,000 vs 100 humans.
+
+    Wall-clock figures, plus CPU-time ones (``*_cpu``), steadier on a shared machine.
+    """
     baseline = bench_baseline(baseline_steps)
     crowd_1000 = bench_crowd(1000, crowd_sim_seconds)
     crowd_100 = bench_crowd(100, crowd_sim_seconds)
     return {
-        "baseline_steps_per_s": baseline,
+        "baseline_steps_per_s": baseline["steps_per_s"],
+        "baseline_steps_per_s_cpu": baseline["steps_per_cpu_s"],
+        "crowd_1000_real_time_factor_cpu": 1.0 / crowd_1000["cpu_per_sim_s"],
+        "cost_ratio_1000_vs_100_cpu": crowd_1000["cpu_per_sim_s"] / crowd_100["cpu_per_sim_s"],
         "crowd_1000_real_time_factor": crowd_1000["real_time_factor"],
         "crowd_1000_exited": crowd_1000["humans_exited"],
         "crowd_100_real_time_factor": crowd_100["real_time_factor"],
@@ -100,11 +112,14 @@ def bench_physics(baseline_steps: int = 3000, crowd_sim_seconds: float = 20.0) -
 def main() -> None:
     """Print the figures."""
     figures = bench_physics()
-    print(f"baseline (3 robots, 10 humans): {figures['baseline_steps_per_s']:.0f} decision steps/s (target >= 1000)")
+    print(f"baseline (3 robots, 10 humans): {figures['baseline_steps_per_s']:.0f} decision steps/s "
+          f"({figures['baseline_steps_per_s_cpu']:.0f} per CPU second; target >= 1000)")
     print(f"1000 humans, 30 m x 20 m, four 1 m doors: {figures['crowd_1000_real_time_factor']:.1f}x real time "
-          f"(target >= 5), {figures['crowd_1000_exited']:.0f} exited in 20 s")
+          f"({figures['crowd_1000_real_time_factor_cpu']:.1f}x by CPU time; target >= 5), "
+          f"{figures['crowd_1000_exited']:.0f} exited in 20 s")
     print(f"100 humans, same room: {figures['crowd_100_real_time_factor']:.1f}x real time")
-    print(f"cost per simulated second, 1000 vs 100 humans: {figures['cost_ratio_1000_vs_100']:.1f}x (target <= 12)")
+    print(f"cost per simulated second, 1000 vs 100 humans: {figures['cost_ratio_1000_vs_100']:.1f}x "
+          f"({figures['cost_ratio_1000_vs_100_cpu']:.1f}x by CPU time; target <= 12)")
     print(f"wall repairs: {figures['wall_repairs']:.0f}")
 
 

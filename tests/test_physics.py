@@ -374,3 +374,24 @@ def test_many_resets_keep_memory_flat() -> None:
     engine.step_round([0, 1, 2])
     assert rss_kb() - start < 20_000
     assert len(engine.space.bodies) == 13
+
+
+def test_front_spacing_cell_list_matches_all_pairs() -> None:
+    from evac2d import physics_humans
+
+    rng = np.random.default_rng(0)
+    n = 300
+    xy = rng.uniform(0, 10, (n, 2))
+    direction = rng.normal(size=(n, 2))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    direction[rng.random(n) < 0.2] = 0.0
+    radius = rng.uniform(0.2, 0.25, n)
+    present = rng.random(n) < 0.9
+    priority = rng.uniform(0, 5, n)
+    reach = 2.0
+    fast = physics_humans.front_spacing(xy, direction, radius, present, reach, priority)
+    dense = physics_humans._front_spacing_dense(xy, direction, radius, present, priority,
+                                                np.flatnonzero(present & (direction != 0).any(axis=1)),
+                                                np.flatnonzero(present), np.full(n, np.inf))
+    within = reach - 0.5  # the cell list only promises bodies within reach
+    np.testing.assert_array_equal(np.where(fast < within, fast, np.inf), np.where(dense < within, dense, np.inf))

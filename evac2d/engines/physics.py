@@ -17,8 +17,10 @@ physics substeps of at most ``substep_dt_s``. Robots: the controller
 (:mod:`evac2d.controller`) turns each action into a velocity command, and a
 relaxation force ``m (v_cmd - v) / tau`` (capped) is applied every substep.
 Humans: the continuous follower rule (:mod:`evac2d.physics_humans`) chooses
-targets once per decision step, the same force drives them toward their
-desired velocity; pymunk resolves collisions. Forces, positions and
+targets once per decision step (with a speed-headway rule from the collision-free
+speed model, ``PhysicsParams.human_time_gap_s``), the same force drives them
+toward their desired velocity; pymunk resolves collisions. Validated against
+RiMEA tests 1 and 6 and the 1 m bottleneck flow (``scripts/validate_physics.py``). Forces, positions and
 velocities pass through pymunk's batch API, no per-body Python loop.
 
 Exits: a body whose centre is in an exit cell (inside the door's sensor box)
@@ -98,6 +100,7 @@ class PhysicsEngine:
         decision_dt_s: Simulated time of one decision step.
         n_substeps: Physics substeps per decision step.
         round: Decision steps completed.
+        robot_steps: Turns taken by robots not yet done, summed (the paper's ``steps``).
         time_s: Simulated time.
         robot_inside, human_inside: True while the body is in the building.
         robot_exit_round, human_exit_round: Round (0-based) in which the body exited, -1 if not.
@@ -196,6 +199,7 @@ class PhysicsEngine:
         self._human_target = np.full((self.n_humans, 2), np.nan)
         self._d_prev = self._goal_distance(self._pos[:n_r])
         self.count_exited = 0
+        self.robot_steps = 0
         self.round = 0
         self.time_s = 0.0
         self.wall_repairs = 0
@@ -288,13 +292,13 @@ class PhysicsEngine:
     # ------------------------------------------------------------ properties
     @property
     def robot_inside(self) -> np.ndarray:
-        """``(n_robots,)`` True while the robot is in the building."""
-        return self._alive[: self.n_robots]
+        """``(n_robots,)`` True while the robot is in the building (a copy)."""
+        return self._alive[: self.n_robots].copy()
 
     @property
     def human_inside(self) -> np.ndarray:
-        """``(n_humans,)`` True while the human is in the building."""
-        return self._alive[self.n_robots:]
+        """``(n_humans,)`` True while the human is in the building (a copy)."""
+        return self._alive[self.n_robots:].copy()
 
     @property
     def turn(self) -> int:
@@ -304,7 +308,7 @@ class PhysicsEngine:
     @property
     def all_robots_exited(self) -> bool:
         """True when every robot has left the building (vacuously with no robots)."""
-        return not self.robot_inside.any()
+        return not self._alive[: self.n_robots].any()
 
     @property
     def truncated(self) -> bool:
@@ -318,13 +322,23 @@ class PhysicsEngine:
 
     @property
     def robot_xy(self) -> np.ndarray:
-        """``(n_robots, 2)`` positions (last position if exited); a view."""
-        return self._pos[: self.n_robots]
+        """``(n_robots, 2)`` positions in metres (last position if exited; a copy)."""
+        return self._pos[: self.n_robots].copy()
 
     @property
     def human_xy(self) -> np.ndarray:
-        """``(n_humans, 2)`` positions (last position if exited); a view."""
-        return self._pos[self.n_robots:]
+        """``(n_humans, 2)`` positions in metres (last position if exited; a copy)."""
+        return self._pos[self.n_robots:].copy()
+
+    @property
+    def robot_velocity(self) -> np.ndarray:
+        """``(n_robots, 2)`` velocities in m/s (zero once exited; a copy)."""
+        return self._vel[: self.n_robots].copy()
+
+    @property
+    def human_velocity(self) -> np.ndarray:
+        """``(n_humans, 2)`` velocities in m/s (zero once exited; a copy)."""
+        return self._vel[self.n_robots:].copy()
 
     def check_action(self, robot: int, action: object) -> int:
         """Validate an action for ``robot``; return it as an int (see :func:`evac2d.controller.check_action`)."""
@@ -348,7 +362,8 @@ class PhysicsEngine:
         if not self._reset_done:
             raise RuntimeError("call reset(rng) before step_round")
         n_r = self.n_robots
-        was_inside = self.robot_inside.copy()
+        was_inside = self._alive[:n_r].copy()
+        self.robot_steps += int(was_inside.sum())
         checked = check_actions(actions, was_inside)
         v_cmd = velocity_commands(checked, self.params.robot_max_speed_mps)
         v_cmd[~was_inside] = 0.0
@@ -377,8 +392,9 @@ class PhysicsEngine:
         uniform = rng.random(n_h)
         random_action = rng.integers(0, 9, size=n_h)
         space = self.space
+        n_r = self.n_robots
         decisions = self.humans.decide(
-            self.human_xy, self.human_inside, self.robot_xy, self.robot_inside,
+            self._pos[n_r:], self._alive[n_r:], self._pos[:n_r], self._alive[:n_r],
             lambda a, b: has_line_of_sight(space, a, b), uniform, random_action)
         self._human_target = decisions.target_xy
         return decisions
@@ -466,10 +482,11 @@ class PhysicsEngine:
         n_r = self.n_robots
         rewards = np.zeros(n_r)
         terms_out: list[dict[str, float]] = [{} for _ in range(n_r)]
-        d_now = self._goal_distance(self.robot_xy) if n_r else np.zeros(0)
+        robot_xy = self._pos[:n_r]
+        d_now = self._goal_distance(robot_xy) if n_r else np.zeros(0)
         shaping = bool(weights.num_follow or weights.collect or weights.hum_dist)
         cell = self.grid_map.cell_size_m
-        humans_cells = self.human_xy[self.human_inside] / cell
+        humans_cells = self._pos[n_r:][self._alive[n_r:]] / cell
         for i in np.flatnonzero(was_inside):
             if exited_now[i]:
                 terms = {"exit": 1.0}
@@ -484,7 +501,7 @@ class PhysicsEngine:
                 if weights.penalty:
                     terms["penalty"] = -1.0
                 if shaping:
-                    terms.update(shaping_terms(self.robot_xy[i] / cell, humans_cells, cfg.collect_distance,
+                    terms.update(shaping_terms(robot_xy[i] / cell, humans_cells, cfg.collect_distance,
                                                float(max(self.grid_map.shape)), weights))
             rewards[i] = combine(terms, weights)
             terms_out[i] = terms
@@ -508,6 +525,23 @@ class PhysicsEngine:
                 c = np.clip(np.floor(xy[:, 0] / cell).astype(np.int64), 0, cols - 1)
                 codes[r, c] = code
         return codes
+
+    def robot_cell(self, i: int) -> tuple[int, int]:
+        """``(row, col)`` of the cell holding robot ``i``'s centre (its last cell if it exited)."""
+        rows, cols = self.grid_map.shape
+        x, y = self._pos[i]
+        cell = self.grid_map.cell_size_m
+        return min(max(int(y // cell), 0), rows - 1), min(max(int(x // cell), 0), cols - 1)
+
+    def human_sees_exit(self, h: int) -> bool:
+        """True if human ``h``'s cell sees an exit cell within vision (the paper's rule, for metrics)."""
+        from evac2d.geometry import exit_view
+
+        rows, cols = self.grid_map.shape
+        x, y = self._pos[self.n_robots + h]
+        cell = self.grid_map.cell_size_m
+        r, c = min(max(int(y // cell), 0), rows - 1), min(max(int(x // cell), 0), cols - 1)
+        return bool(exit_view(self.grid_map, self.config.vision).best_exit[r, c] >= 0)
 
     def snapshot(self) -> Snapshot:
         """A read-only view of the current state (copies)."""
