@@ -95,7 +95,9 @@ def bench_physics(quick: bool = False) -> dict[str, float]:
         map_path.write_text(crowd_room_map().to_text(), encoding="utf-8")
         costs = {}
         for n_humans in (100, 1000):
-            env = physics_parallel_env(map=str(map_path), n_robots=1, n_humans=n_humans, max_cycles=10**9)
+            # vision over the whole room, so every human walks (the demanding case)
+            env = physics_parallel_env(map=str(map_path), n_robots=3, n_humans=n_humans, vision=200.0,
+                                       max_cycles=10**9)
             n = 20 if quick else 60
             _, realtime = bench_parallel(env, n)
             costs[n_humans] = 1.0 / realtime
