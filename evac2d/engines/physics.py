@@ -57,6 +57,7 @@ from evac2d.engines.physics_world import (
     HUMAN_FILTER, HUMAN_TYPE, ROBOT_FILTER, ROBOT_TYPE, WALL_TYPE, WorldGeometry, build_space,
     has_line_of_sight,
 )
+from evac2d.geometry import exit_view
 from evac2d.maps import GridMap, MapError, check_capacity, load_map
 from evac2d.physics_humans import FollowerModel, HumanDecisions
 from evac2d.rewards import combine, goal_term, shaping_terms
@@ -526,22 +527,20 @@ class PhysicsEngine:
                 codes[r, c] = code
         return codes
 
+    def _cell_of(self, xy: np.ndarray) -> tuple[int, int]:
+        """``(row, col)`` of the cell holding point ``xy`` (clipped to the map)."""
+        rows, cols = self.grid_map.shape
+        cell = self.grid_map.cell_size_m
+        return min(max(int(xy[1] // cell), 0), rows - 1), min(max(int(xy[0] // cell), 0), cols - 1)
+
     def robot_cell(self, i: int) -> tuple[int, int]:
         """``(row, col)`` of the cell holding robot ``i``'s centre (its last cell if it exited)."""
-        rows, cols = self.grid_map.shape
-        x, y = self._pos[i]
-        cell = self.grid_map.cell_size_m
-        return min(max(int(y // cell), 0), rows - 1), min(max(int(x // cell), 0), cols - 1)
+        return self._cell_of(self._pos[i])
 
     def human_sees_exit(self, h: int) -> bool:
         """True if human ``h``'s cell sees an exit cell within vision (the paper's rule, for metrics)."""
-        from evac2d.geometry import exit_view
-
-        rows, cols = self.grid_map.shape
-        x, y = self._pos[self.n_robots + h]
-        cell = self.grid_map.cell_size_m
-        r, c = min(max(int(y // cell), 0), rows - 1), min(max(int(x // cell), 0), cols - 1)
-        return bool(exit_view(self.grid_map, self.config.vision).best_exit[r, c] >= 0)
+        view = exit_view(self.grid_map, self.config.vision)
+        return bool(view.best_exit[self._cell_of(self._pos[self.n_robots + h])] >= 0)
 
     def snapshot(self) -> Snapshot:
         """A read-only view of the current state (copies)."""
