@@ -92,7 +92,7 @@ def test_unknown_config_key_and_render_mode():
     with pytest.raises(evac2d.ConfigError, match="n_humanz"):
         grid_aec_env(n_humanz=3)
     with pytest.raises(ValueError, match="render_mode"):
-        grid_aec_env(render_mode="human")
+        grid_aec_env(render_mode="window")
 
 
 def test_parallel_observations_are_the_grid_at_round_start():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import math
 
 import numpy as np
@@ -365,13 +366,16 @@ def test_many_resets_keep_memory_flat() -> None:
 
     engine = PhysicsEngine(ScenarioConfig(exits="random_top"))
     rng = np.random.default_rng(0)
-    for _ in range(500):
+    for k in range(5_000):  # warm up: caches per door slot, and the allocator's arenas reach their size
         engine.reset(rng)
-        engine.step_round([0, 1, 2])
+        if k % 10 == 0:
+            engine.step_round([0, 1, 2])
+    gc.collect()  # old spaces hold reference cycles: measure live memory, not the collector's timing
     start = rss_kb()
     for _ in range(10_000):
         engine.reset(rng)
     engine.step_round([0, 1, 2])
+    gc.collect()
     assert rss_kb() - start < 20_000
     assert len(engine.space.bodies) == 13
 
