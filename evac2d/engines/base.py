@@ -15,7 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from evac2d.config import ScenarioConfig
-from evac2d.maps import GridMap
+from evac2d.maps import GridMap, MapError
 
 # Cell codes of the paper (also the ``paper`` observation encoding).
 EMPTY, WALL, HUMAN, ROBOT, EXIT = 0, 1, 2, 3, 4
@@ -103,3 +103,51 @@ def cell_centres_m(cells: np.ndarray, cell_size_m: float) -> np.ndarray:
     """Centres in metres ``(x, y)`` of ``(row, col)`` cells, shape ``(n, 2)``."""
     cells = np.asarray(cells, dtype=float).reshape(-1, 2)
     return np.stack([(cells[:, 1] + 0.5) * cell_size_m, (cells[:, 0] + 0.5) * cell_size_m], axis=1)
+
+
+class DoorPlan:
+    """The doors of each episode: the map's own, or one random 2-cell door per episode.
+
+    Args:
+        exits: The scenario's ``exits`` field (``"map"``, ``"random_top"``, ``"random_any"``).
+        base_map: The map as loaded.
+
+    Raises:
+        ValueError: A random-exit mode finds no place for a door on the map.
+    """
+
+    def __init__(self, exits: str, base_map: GridMap) -> None:
+        self.base_map = base_map
+        self.slots: list[tuple[tuple[int, int], ...]] = []
+        if exits != "map":
+            side = "top" if exits == "random_top" else "any"
+            self.slots = base_map.door_slots(side)
+            if not self.slots:
+                raise ValueError(f"{base_map.source}: no place for a 2-cell door on the {side} wall "
+                                 f"(exits={exits!r})")
+
+    def draw(self, rng: np.random.Generator) -> GridMap:
+        """The episode's map; draws the door slot from ``rng`` in random-exit modes."""
+        if not self.slots:
+            return self.base_map
+        return self.base_map.with_exits((self.slots[int(rng.integers(len(self.slots)))],))
+
+
+def draw_spawn_cells(grid_map: GridMap, n_robots: int, n_humans: int,
+                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Flat cell indices (``row * cols + col``) of robots, then humans, drawn as the paper does.
+
+    Robots first, uniformly on their spawn region's floor, then humans on the
+    free cells of theirs; no two bodies share a cell.
+
+    Raises:
+        MapError: Too few free cells for the humans once the robots stand.
+    """
+    free_robot = np.flatnonzero((grid_map.robot_spawn & grid_map.floor).ravel())
+    robot_cells = rng.choice(free_robot, size=n_robots, replace=False)
+    free_human = np.flatnonzero((grid_map.human_spawn & grid_map.floor).ravel())
+    free_human = np.setdiff1d(free_human, robot_cells, assume_unique=True)
+    if len(free_human) < n_humans:
+        raise MapError(grid_map.source, None, None,
+                       f"{len(free_human)} human spawn cells left by the robots for {n_humans} humans")
+    return robot_cells, rng.choice(free_human, size=n_humans, replace=False)

@@ -20,7 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from evac2d.config import ScenarioConfig
-from evac2d.engines.base import ACTION_OFFSETS, EMPTY, EXIT, HUMAN, N_ACTIONS, ROBOT, WALL, Snapshot
+from evac2d.engines.base import (
+    ACTION_OFFSETS, EMPTY, EXIT, HUMAN, N_ACTIONS, ROBOT, WALL, DoorPlan, Snapshot, draw_spawn_cells,
+)
 from evac2d.geometry import exit_view, nearest_exit_distance, visibility_table
 from evac2d.maps import GridMap, check_capacity, load_map
 from evac2d.rewards import combine, shaping_terms
@@ -98,11 +100,7 @@ class GridEngine:
         self.config = config
         self.base_map = grid_map if grid_map is not None else load_map(config.map)
         check_capacity(self.base_map, config.n_robots, config.n_humans)
-        if config.exits != "map":
-            side = "top" if config.exits == "random_top" else "any"
-            self._door_slots = self.base_map.door_slots(side)
-            if not self._door_slots:
-                raise ValueError(f"{self.base_map.source}: no place for a 2-cell door on the {side} wall")
+        self._doors = DoorPlan(config.exits, self.base_map)
         self._tables: dict[tuple[int, ...], MapTables] = {}
         self._w = config.rewards
         self._exit_reward = combine({"exit": 1.0}, self._w)
@@ -125,24 +123,17 @@ class GridEngine:
         """
         cfg = self.config
         self.rng = rng
-        if cfg.exits != "map":
-            slot = self._door_slots[int(rng.integers(len(self._door_slots)))]
-            self.grid_map = self.base_map.with_exits((slot,))
+        self.grid_map = self._doors.draw(rng)
         t = self._tables_for(self.grid_map)
         self.t = t
         self.codes = bytearray(t.base_codes)
         cols = t.cols
-        if robot_cells is None:
-            free_robot = np.flatnonzero((self.grid_map.robot_spawn & self.grid_map.floor).ravel())
-            robot_pos = rng.choice(free_robot, size=cfg.n_robots, replace=False).tolist()
-        else:
-            robot_pos = self._placed(robot_cells, cfg.n_robots, "robot_cells")
-        if human_cells is None:
-            free_human = np.flatnonzero((self.grid_map.human_spawn & self.grid_map.floor).ravel())
-            free_human = np.setdiff1d(free_human, robot_pos, assume_unique=True)
-            human_pos = rng.choice(free_human, size=cfg.n_humans, replace=False).tolist()
-        else:
-            human_pos = self._placed(human_cells, cfg.n_humans, "human_cells")
+        if robot_cells is None or human_cells is None:
+            drawn_robots, drawn_humans = draw_spawn_cells(self.grid_map, cfg.n_robots, cfg.n_humans, rng)
+        robot_pos = (drawn_robots.tolist() if robot_cells is None
+                     else self._placed(robot_cells, cfg.n_robots, "robot_cells"))
+        human_pos = (drawn_humans.tolist() if human_cells is None
+                     else self._placed(human_cells, cfg.n_humans, "human_cells"))
         if len(set(robot_pos) | set(human_pos)) != len(robot_pos) + len(human_pos):
             raise ValueError("robot_cells and human_cells must be distinct cells")
         self.robot_pos: list[int] = [int(p) for p in robot_pos]

@@ -52,13 +52,13 @@ import pymunk.batch as batch
 
 from evac2d.config import ScenarioConfig
 from evac2d.controller import check_action, check_actions, relaxation_force, velocity_commands
-from evac2d.engines.base import EXIT, HUMAN, ROBOT, WALL, Snapshot
+from evac2d.engines.base import EXIT, HUMAN, ROBOT, WALL, DoorPlan, Snapshot, draw_spawn_cells
 from evac2d.engines.physics_world import (
     HUMAN_FILTER, HUMAN_TYPE, ROBOT_FILTER, ROBOT_TYPE, WALL_TYPE, WorldGeometry, build_space,
     has_line_of_sight,
 )
 from evac2d.geometry import exit_view
-from evac2d.maps import GridMap, MapError, check_capacity, load_map
+from evac2d.maps import GridMap, check_capacity, load_map
 from evac2d.physics_humans import FollowerModel, HumanDecisions
 from evac2d.rewards import combine, goal_term, shaping_terms
 
@@ -125,12 +125,7 @@ class PhysicsEngine:
         self.n_robots = config.n_robots if n_robots is None else n_robots
         self.n_humans = config.n_humans
         check_capacity(self.base_map, self.n_robots, self.n_humans)
-        if config.exits != "map":
-            side = "top" if config.exits == "random_top" else "any"
-            self._door_slots = self.base_map.door_slots(side)
-            if not self._door_slots:
-                raise ValueError(f"{self.base_map.source}: no place for a 2-cell door on the {side} wall "
-                                 f"(exits={config.exits!r})")
+        self._doors = DoorPlan(config.exits, self.base_map)
         p = self.params
         cell = self.base_map.cell_size_m
         self.decision_dt_s = p.decision_dt_s if p.decision_dt_s > 0 else cell / p.human_speed_mps
@@ -163,21 +158,12 @@ class PhysicsEngine:
         """
         cfg, p = self.config, self.params
         self.rng = rng
-        if cfg.exits != "map":
-            slot = self._door_slots[int(rng.integers(len(self._door_slots)))]
-            self.grid_map = self.base_map.with_exits((slot,))
+        self.grid_map = self._doors.draw(rng)
         geometry = self._geometry_for(self.grid_map)
         self.geometry = geometry
         grid_map = self.grid_map
         cols = grid_map.shape[1]
-        free_robot = np.flatnonzero((grid_map.robot_spawn & grid_map.floor).ravel())
-        robot_cells = rng.choice(free_robot, size=self.n_robots, replace=False)
-        free_human = np.flatnonzero((grid_map.human_spawn & grid_map.floor).ravel())
-        free_human = np.setdiff1d(free_human, robot_cells, assume_unique=True)
-        if len(free_human) < self.n_humans:
-            raise MapError(grid_map.source, None, None,
-                           f"{len(free_human)} human spawn cells left by the robots for {self.n_humans} humans")
-        human_cells = rng.choice(free_human, size=self.n_humans, replace=False)
+        robot_cells, human_cells = draw_spawn_cells(grid_map, self.n_robots, self.n_humans, rng)
         cells = np.concatenate([robot_cells, human_cells]).astype(np.int64)
         cell = grid_map.cell_size_m
         self._pos = np.stack([(cells % cols + 0.5) * cell, (cells // cols + 0.5) * cell], axis=1).astype(float)
@@ -226,7 +212,6 @@ class PhysicsEngine:
 
     def _build_world(self) -> None:
         """A fresh space with the cached static world and one body per robot and human."""
-        p = self.params
         space, self._wall_shapes = build_space(self.geometry)
         self._bodies: list[pymunk.Body] = []
         self._shapes: list[pymunk.Shape] = []

@@ -141,7 +141,9 @@ def wall_segments(walls: np.ndarray, cell_size_m: float, radius_m: float) -> np.
     return np.array(segments, dtype=float).reshape(-1, 2, 2)
 
 
-def _trace_loop(outgoing: dict[tuple[int, int], list[tuple[int, int]]]) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+def _trace_loop(
+    outgoing: dict[tuple[int, int], list[tuple[int, int]]],
+) -> list[tuple[tuple[int, int], tuple[int, int]]]:
     """Pop one closed loop of edges; returns its corners as (vertex, direction leaving it)."""
     start = min(outgoing)
     vertex = start
