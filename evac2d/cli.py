@@ -1,7 +1,7 @@
 """The ``evac2d`` command.
 
 Subcommands: ``run`` (the demo: the default policy on the default scenario),
-``evaluate``, ``compare``, ``maps``, ``render``, ``train``, ``bench``.
+``evaluate``, ``compare``, ``maps``, ``render``, ``plot``, ``train``, ``bench``.
 Wrong arguments and bad input end with a one-line error, not a traceback.
 """
 
@@ -95,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     out.add_argument("--json", action="store_true", help="print the aggregate as one JSON object")
     out.add_argument("--csv", action="store_true", help="print one CSV row per episode")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
+    ev.add_argument("--save", default=None, metavar="JSON", help="also write the aggregate to this JSON file")
 
     cmp = sub.add_parser("compare", help="evaluate one policy in the grid and physics modes, side by side")
     cmp.add_argument("--policy", default=None, help="saved SB3 model (.zip) or 'guide'")
@@ -102,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("--episodes", type=_positive_int, default=20)
     cmp.add_argument("--seed", type=int, default=0)
     cmp.add_argument("--json", action="store_true")
+    cmp.add_argument("--plot", default=None, metavar="PNG", help="also write bar charts with 95 %% CIs")
     cmp.add_argument("--quiet", action="store_true")
 
     maps = sub.add_parser("maps", help="list the built-in maps or show one")
@@ -123,6 +125,17 @@ def build_parser() -> argparse.ArgumentParser:
     ren.add_argument("--vision", action="store_true", help="draw the humans' vision radius")
     ren.add_argument("--targets", action="store_true", help="draw a line from each human to its target")
     ren.add_argument("--trails", type=int, default=0, help="trail length in frames")
+
+    plot = sub.add_parser("plot", help="result plots (PNG): learning curves, metric bars")
+    plot_sub = plot.add_subparsers(dest="plot_command", metavar="KIND")
+    curves = plot_sub.add_parser("curves", help="mean episodic reward against steps from training logs")
+    curves.add_argument("logs", nargs="+", help="progress.csv files or run folders (one curve each)")
+    curves.add_argument("--out", required=True, help="output PNG")
+    curves.add_argument("--smooth", type=_positive_int, default=1, help="moving-average window in log rows")
+    bars = plot_sub.add_parser("bars", help="bar charts with 95 %% CIs from aggregates saved by evaluate --save")
+    bars.add_argument("tables", nargs="+", help="JSON files written by evac2d evaluate --save")
+    bars.add_argument("--metrics", default="steps,exited_pct,exited_paper_pct", help="comma-separated metrics")
+    bars.add_argument("--out", required=True, help="output PNG")
 
     tr = sub.add_parser("train", help="train robots from a TOML recipe")
     tr.add_argument("recipe", help="recipe file, e.g. policies/paper_baseline_dqn.toml")
@@ -169,6 +182,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         policy = SwitchingPolicy(policy, load_policy(args.switch_to, observation_space=space), args.switch_after)
     episodes = evaluate(policy, config, args.mode, args.episodes, args.seed, progress=not args.quiet)
     summary = aggregate(episodes)
+    if args.save:
+        from evac2d.atomic import atomic_output
+
+        with atomic_output(args.save) as tmp:
+            tmp.write_text(json.dumps({"policy": policy.name, "mode": args.mode, "map": config.map,
+                                       "metrics": _nan_to_none(summary)}, indent=1))
     if args.json:
         print(json.dumps(_nan_to_none(summary)))
     elif args.csv:
@@ -194,6 +213,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     policy = args.policy or default_policy()
     tables = {mode: evaluate_summary(policy, config, mode, args.episodes, args.seed, progress=not args.quiet)
               for mode in ("grid", "physics")}
+    if args.plot:
+        from evac2d.plots import plot_metric_bars
+
+        plot_metric_bars(tables, ["steps", "exited_pct", "exited_paper_pct", "time_s"], args.plot,
+                         title=f"{Path(str(policy)).stem} on {config.map}: grid vs physics")
     if args.json:
         print(json.dumps({m: _nan_to_none(t) for m, t in tables.items()}))
         return 0
@@ -250,6 +274,34 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_plot(args: argparse.Namespace) -> int:
+    from evac2d import plots
+
+    if args.plot_command == "curves":
+        logs = [Path(p) / "progress.csv" if Path(p).is_dir() else Path(p) for p in args.logs]
+        for log in logs:
+            if not log.is_file():
+                raise FileNotFoundError(f"training log not found: {log}")
+        runs = {log.parent.name if log.name == "progress.csv" else log.stem: plots.load_progress_csv(log)
+                for log in logs}
+        plots.plot_learning_curves(runs, args.out, smooth=args.smooth)
+    elif args.plot_command == "bars":
+        tables = {}
+        for path in args.tables:
+            try:
+                saved = json.loads(Path(path).read_text(encoding="utf-8"))
+                label = f"{saved['policy']} ({saved['mode']}, {saved['map']})"
+                tables[label] = {k: {kk: (float("nan") if vv is None else vv) for kk, vv in v.items()}
+                                 for k, v in saved["metrics"].items()}
+            except (UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError, AttributeError):
+                raise ValueError(f"{path}: not an aggregate written by 'evac2d evaluate --save'") from None
+        plots.plot_metric_bars(tables, [m.strip() for m in args.metrics.split(",") if m.strip()], args.out)
+    else:
+        raise ValueError("plot needs a kind: curves or bars (see evac2d plot --help)")
+    print(f"wrote {args.out}")
+    return 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from evac2d.training.train import run_training
 
@@ -270,7 +322,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"run": cmd_run, "evaluate": cmd_evaluate, "compare": cmd_compare, "maps": cmd_maps,
-            "render": cmd_render, "train": cmd_train, "bench": cmd_bench}
+            "render": cmd_render, "plot": cmd_plot, "train": cmd_train, "bench": cmd_bench}
 
 
 def main(argv: list[str] | None = None) -> int:

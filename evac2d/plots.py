@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import math
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -176,7 +177,8 @@ def plot_metric_bars(tables: Mapping[str, Mapping[str, Mapping[str, float]]], me
         for pos, mean in zip(positions, means):
             if math.isnan(mean):
                 ax.text(pos, 0.0, "n/a", ha="center", va="bottom", fontsize="small")
-        ax.set_xticks(positions, names, rotation=30 if len(names) > 3 else 0,
+        labels = [textwrap.fill(name, 14) for name in names]
+        ax.set_xticks(positions, labels, rotation=30 if len(names) > 3 else 0,
                       ha="right" if len(names) > 3 else "center", fontsize="small")
         ax.set_title(metric, fontsize="medium")
         ax.grid(True, axis="y", alpha=0.3)

@@ -15,7 +15,7 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "evac2d.cli", *args], capture_output=True, text=True, timeout=300)
 
 
-@pytest.mark.parametrize("command", ["run", "evaluate", "compare", "maps", "render", "train", "bench"])
+@pytest.mark.parametrize("command", ["run", "evaluate", "compare", "maps", "render", "plot", "train", "bench"])
 def test_help_of_every_subcommand(command, capsys):
     with pytest.raises(SystemExit) as info:
         main([command, "--help"])
@@ -64,3 +64,27 @@ def test_wrong_arguments_give_one_line_errors(tmp_path):
         assert fragment in last, (args, result.stderr)
     result = run_cli("evaluate", "--episodes", "0")
     assert result.returncode == 2 and "must be >= 1" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_compare_prints_both_modes(capsys):
+    assert main(["compare", "--policy", "guide", "--episodes", "2", "--json", "--quiet"]) == 0
+    tables = json.loads(capsys.readouterr().out)
+    assert set(tables) == {"grid", "physics"} and tables["physics"]["steps"]["n"] == 2
+
+
+def test_render_compare_gif_and_plots(tmp_path, capsys):
+    import imageio.v2 as imageio
+
+    gif = tmp_path / "side.gif"
+    assert main(["render", "--policy", "guide", "--compare", "--out", str(gif), "--size", "120x100"]) == 0
+    frames = imageio.mimread(gif)
+    assert frames[0].shape[:2] == (100, 2 * 120 + 4)
+    saved = tmp_path / "guide.json"
+    assert main(["evaluate", "--policy", "guide", "--episodes", "2", "--quiet", "--save", str(saved)]) == 0
+    bars = tmp_path / "bars.png"
+    assert main(["plot", "bars", str(saved), "--out", str(bars)]) == 0
+    log = tmp_path / "progress.csv"
+    log.write_text("time/total_timesteps,rollout/ep_rew_mean\n100,-3.0\n200,-1.0\n300,0.5\n")
+    curves = tmp_path / "curves.png"
+    assert main(["plot", "curves", str(log), "--out", str(curves)]) == 0
+    assert bars.stat().st_size > 1000 and curves.stat().st_size > 1000
