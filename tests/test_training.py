@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -289,6 +291,27 @@ def test_interrupt_then_resume_continues_step_count(tmp_path: Path, algorithm: s
         assert model.replay_buffer.pos >= stored  # the replay buffer came back
         expected = model.exploration_schedule(1.0 - stopped_at / 1500)
         assert record.start_exploration == pytest.approx(expected, abs=0.05)
+
+
+class TerminateAt(BaseCallback):
+    """Sends this process SIGTERM once ``num_timesteps`` reaches ``steps`` (as ``kill`` would)."""
+
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = steps
+
+    def _on_step(self) -> bool:
+        if self.model.num_timesteps >= self.steps:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return True
+
+
+def test_sigterm_saves_a_checkpoint_like_ctrl_c(tmp_path: Path) -> None:
+    path = write_recipe(tmp_path, "DQN", total_steps=1500, checkpoint_interval=1000, eval_episodes=0)
+    stopped = run_training(path, progress_bar=False, callbacks=[TerminateAt(600)])
+    assert stopped.interrupted and 600 <= stopped.steps < 1000
+    assert stopped.checkpoint.name.endswith(f"_{stopped.steps}_steps.zip") and stopped.checkpoint.is_file()
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
 
 
 def test_resume_without_checkpoint_fails(tmp_path: Path) -> None:

@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 from typing import Any
@@ -19,6 +18,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from evac2d.atomic import atomic_output
 from evac2d.training.buffers import LiveSlotRolloutBuffer, dead_mask
 
 CHECKPOINT_RE = re.compile(r"^(?P<name>.+)_(?P<steps>\d+)_steps\.zip$")
@@ -79,14 +79,12 @@ def save_checkpoint(model: BaseAlgorithm, folder: Path, name: str) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     steps = int(model.num_timesteps)
     path = folder / f"{name}_{steps}_steps.zip"
-    tmp = path.with_name(path.name + ".tmp")
-    model.save(tmp)
-    os.replace(tmp, path)
+    with atomic_output(path) as tmp:
+        model.save(tmp)
     if isinstance(model, OffPolicyAlgorithm) and getattr(model, "replay_buffer", None) is not None:
         buffer_path = folder / f"{name}_replay_buffer_{steps}_steps.pkl"
-        tmp = buffer_path.with_name(buffer_path.name + ".tmp")
-        model.save_replay_buffer(tmp)
-        os.replace(tmp, buffer_path)
+        with atomic_output(buffer_path) as tmp:
+            model.save_replay_buffer(tmp)
         for old in folder.glob(f"{name}_replay_buffer_*_steps.pkl"):
             if old != buffer_path:
                 old.unlink(missing_ok=True)

@@ -11,7 +11,7 @@
   steps (each a complete policy that ``DQN.load`` loads) and, for DQN, the
   latest replay buffer ``paper_baseline_dqn_replay_buffer_<steps>_steps.pkl``.
 
-Ctrl-C (``KeyboardInterrupt``) saves a checkpoint and returns
+Ctrl-C (``KeyboardInterrupt``) or SIGTERM saves a checkpoint and returns
 (``TrainingResult.interrupted``); a killed run loses at most one checkpoint
 interval. ``resume=True`` continues from the latest checkpoint: the step
 counter, hence the learning-rate and exploration schedules (which SB3
@@ -30,10 +30,13 @@ import dataclasses
 import json
 import platform
 import shutil
+import signal
 import subprocess
+import threading
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,9 +46,15 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import CSVOutputFormat, KVWriter, Logger
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from evac2d.atomic import atomic_output
 from evac2d.training.buffers import LiveSlotReplayBuffer, LiveSlotRolloutBuffer
-from evac2d.training.callbacks import (DeadSlotCallback, PeriodicCheckpointCallback, TqdmProgressCallback,
-                                       latest_checkpoint, save_checkpoint)
+from evac2d.training.callbacks import (
+    DeadSlotCallback,
+    PeriodicCheckpointCallback,
+    TqdmProgressCallback,
+    latest_checkpoint,
+    save_checkpoint,
+)
 from evac2d.training.recipe import TrainingRecipe, algorithm_class, load_recipe
 from evac2d.training.vec_env import ParallelVecEnv, make_vec_env
 
@@ -147,6 +156,28 @@ def build_model(recipe: TrainingRecipe, env: ParallelVecEnv, tensorboard: bool =
     return cls(recipe.policy, env, seed=recipe.seed, verbose=verbose, **kwargs)
 
 
+@contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """Treat SIGTERM (``kill``, a scheduler's stop) like Ctrl-C while training: checkpoint, then exit.
+
+    Background jobs started from a script ignore SIGINT, so SIGTERM is how
+    they are stopped; without this, the run would lose up to one checkpoint
+    interval.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(_signum: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
                  callbacks: Sequence[BaseCallback] = (), progress_bar: bool = True,
                  verbose: int = 0) -> TrainingResult:
@@ -192,9 +223,10 @@ def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
     interrupted = False
     if remaining > 0:
         try:
-            model.learn(total_timesteps=remaining, callback=CallbackList(all_callbacks),
-                        reset_num_timesteps=not resume, log_interval=None if isinstance(model, OffPolicyAlgorithm)
-                        else 1, progress_bar=False)
+            with _terminate_as_interrupt():
+                model.learn(total_timesteps=remaining, callback=CallbackList(all_callbacks),
+                            reset_num_timesteps=not resume,
+                            log_interval=None if isinstance(model, OffPolicyAlgorithm) else 1, progress_bar=False)
         except KeyboardInterrupt:
             interrupted = True
     wall = time.perf_counter() - start
@@ -205,7 +237,8 @@ def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
         print(f"interrupted at {model.num_timesteps} steps; checkpoint saved to {checkpoint}; "
               f"continue with resume=True (evac2d train {recipe.source or 'RECIPE'} --resume)")
         return TrainingResult(model, paths, int(model.num_timesteps), True, None, checkpoint)
-    model.save(str(paths.policy))
+    with atomic_output(paths.policy) as tmp:
+        model.save(str(tmp))
     evaluation = None
     if recipe.eval_episodes:
         try:
@@ -225,7 +258,8 @@ def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
         "evaluation": evaluation,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    paths.card.write_text(json.dumps(card, indent=2, default=str) + "\n", encoding="utf-8")
+    with atomic_output(paths.card) as tmp:
+        tmp.write_text(json.dumps(card, indent=2, default=str) + "\n", encoding="utf-8")
     return TrainingResult(model, paths, int(model.num_timesteps), False, card, checkpoint)
 
 
