@@ -21,7 +21,16 @@ import numpy as np
 
 from evac2d.config import ScenarioConfig
 from evac2d.engines.base import (
-    ACTION_OFFSETS, EMPTY, EXIT, HUMAN, N_ACTIONS, ROBOT, WALL, DoorPlan, Snapshot, draw_spawn_cells,
+    ACTION_OFFSETS,
+    EMPTY,
+    EXIT,
+    HUMAN,
+    N_ACTIONS,
+    ROBOT,
+    WALL,
+    DoorPlan,
+    Snapshot,
+    draw_spawn_cells,
 )
 from evac2d.geometry import exit_view, nearest_exit_distance, visibility_table
 from evac2d.maps import GridMap, check_capacity, load_map

@@ -54,7 +54,13 @@ from evac2d.config import ScenarioConfig
 from evac2d.controller import check_action, check_actions, relaxation_force, velocity_commands
 from evac2d.engines.base import EXIT, HUMAN, ROBOT, WALL, DoorPlan, Snapshot, draw_spawn_cells
 from evac2d.engines.physics_world import (
-    HUMAN_FILTER, HUMAN_TYPE, ROBOT_FILTER, ROBOT_TYPE, WALL_TYPE, WorldGeometry, build_space,
+    HUMAN_FILTER,
+    HUMAN_TYPE,
+    ROBOT_FILTER,
+    ROBOT_TYPE,
+    WALL_TYPE,
+    WorldGeometry,
+    build_space,
     has_line_of_sight,
 )
 from evac2d.geometry import exit_view
