@@ -1,0 +1,72 @@
+"""Policies: the scripted guide, loading by spec, the switching schedule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evac2d.config import ScenarioConfig
+from evac2d.engines.grid import GridEngine
+from evac2d.evaluate import evaluate_summary
+from evac2d.policies import ScriptedGuide, SwitchingPolicy, load_policy
+
+
+class Constant:
+    def __init__(self, action: int) -> None:
+        self.action, self.name, self.calls = action, f"always_{action}", 0
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, observation, robot, engine) -> int:
+        self.calls += 1
+        return self.action
+
+
+def test_guide_walks_the_shortest_path_out():
+    engine = GridEngine(ScenarioConfig(n_humans=0, map="layout_1"))
+    engine.reset(np.random.default_rng(0), robot_cells=[(12, 10), (18, 1), (18, 18)], human_cells=[])
+    guide = ScriptedGuide()
+    while not engine.episode_over:
+        engine.robot_turn(guide.act(engine.code_grid(), engine.current_robot, engine))
+    assert engine.all_robots_exited
+    # out of the U-shaped cup, through the one-cell passage at (6,16), to the door: no wasted turns
+    assert engine.robot_steps < 3 * 30
+
+
+def test_switching_policy_hands_over_after_k_rounds():
+    first, second = Constant(8), Constant(0)
+    policy = SwitchingPolicy(first, second, switch_after=3)
+    engine = GridEngine(ScenarioConfig(n_humans=0))
+    engine.reset(np.random.default_rng(0), robot_cells=[(10, 5), (10, 10), (10, 15)], human_cells=[])
+    while engine.round < 5:
+        engine.robot_turn(policy.act(None, engine.current_robot, engine))
+    assert first.calls == 3 * 3 and second.calls == 2 * 3
+    with pytest.raises(ValueError, match="switch_after"):
+        SwitchingPolicy(first, second, -1)
+
+
+def test_cli_switching_schedule(capsys):
+    from evac2d.cli import main
+
+    assert main(["evaluate", "--policy", "guide", "--switch-to", "guide", "--switch-after", "5", "--episodes", "2",
+                 "--quiet"]) == 0
+    assert "guide->guide@5" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["evaluate", "--switch-to"])
+
+
+def test_load_policy_specs(tmp_path):
+    assert isinstance(load_policy("guide"), ScriptedGuide)
+    with pytest.raises(FileNotFoundError, match="policy file not found"):
+        load_policy(tmp_path / "none.zip")
+    bogus = tmp_path / "bogus.zip"
+    bogus.write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a Stable-Baselines3 model"):
+        load_policy(bogus)
+
+
+def test_guide_is_a_floor_in_both_modes():
+    for mode in ("grid", "physics"):
+        summary = evaluate_summary("guide", "baseline", mode=mode, episodes=5, seed=0)
+        assert summary["robots_inside"]["mean"] == 0.0   # every robot walks out
