@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from evac2d.engines.base import ACTION_OFFSETS, N_ACTIONS
+from evac2d.engines.base import ACTION_OFFSETS, N_ACTIONS, check_action
 
 
 def _unit_directions() -> np.ndarray:
@@ -29,26 +29,6 @@ def _unit_directions() -> np.ndarray:
 ACTION_DIRECTIONS: np.ndarray = _unit_directions()
 """``(9, 2)`` unit direction ``(x, y)`` of each action; zero for STAY."""
 ACTION_DIRECTIONS.setflags(write=False)
-
-
-def check_action(robot: int, action: object) -> int:
-    """Validate the action of ``robot`` and return it as an ``int``.
-
-    Args:
-        robot: Index of the robot (for the message).
-        action: The action; an integer (Python or numpy, also a 0-d array) in ``[0, 9)``.
-
-    Raises:
-        ValueError: Not an integer in ``[0, 9)``; the message names the robot and the range.
-    """
-    if isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer):
-        action = int(action)
-    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
-        raise ValueError(f"action for robot_{robot} must be an integer in [0, {N_ACTIONS}), "
-                         f"got {action!r} of type {type(action).__name__}")
-    if not 0 <= action < N_ACTIONS:
-        raise ValueError(f"action for robot_{robot} must be in [0, {N_ACTIONS}), got {action}")
-    return int(action)
 
 
 def check_actions(actions: Sequence[int | None], inside: np.ndarray) -> np.ndarray:

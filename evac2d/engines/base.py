@@ -99,6 +99,26 @@ class Engine(Protocol):
         """The paper's ``(rows, cols)`` uint8 grid of cell codes (a copy)."""
 
 
+def check_action(robot: int, action: object) -> int:
+    """Validate the action of ``robot`` and return it as an ``int``.
+
+    Args:
+        robot: Index of the robot (for the message).
+        action: The action; an integer (Python or numpy, also a 0-d array) in ``[0, 9)``.
+
+    Raises:
+        ValueError: Not an integer in ``[0, 9)``; the message names the robot and the range.
+    """
+    if isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer):
+        action = int(action)
+    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+        raise ValueError(f"action for robot_{robot} must be an integer in [0, {N_ACTIONS}), "
+                         f"got {action!r} of type {type(action).__name__}")
+    if not 0 <= action < N_ACTIONS:
+        raise ValueError(f"action for robot_{robot} must be in [0, {N_ACTIONS}), got {action}")
+    return int(action)
+
+
 def cell_centres_m(cells: np.ndarray, cell_size_m: float) -> np.ndarray:
     """Centres in metres ``(x, y)`` of ``(row, col)`` cells, shape ``(n, 2)``."""
     cells = np.asarray(cells, dtype=float).reshape(-1, 2)

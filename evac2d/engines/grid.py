@@ -25,11 +25,11 @@ from evac2d.engines.base import (
     EMPTY,
     EXIT,
     HUMAN,
-    N_ACTIONS,
     ROBOT,
     WALL,
     DoorPlan,
     Snapshot,
+    check_action,
     draw_spawn_cells,
 )
 from evac2d.geometry import exit_view, nearest_exit_distance, visibility_table
@@ -201,20 +201,8 @@ class GridEngine:
         return self.robots_left > 0 and self.turn >= self.config.max_cycles
 
     def check_action(self, robot: int, action: object) -> int:
-        """Validate an action for ``robot``; return it as an int.
-
-        Raises:
-            ValueError: Not an integer in ``[0, 9)``; names the robot and the valid range.
-        """
-        if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
-            if isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer):
-                action = int(action)
-            else:
-                raise ValueError(f"action for robot_{robot} must be an integer in [0, {N_ACTIONS}), "
-                                 f"got {action!r} of type {type(action).__name__}")
-        if not 0 <= action < N_ACTIONS:
-            raise ValueError(f"action for robot_{robot} must be in [0, {N_ACTIONS}), got {action}")
-        return int(action)
+        """Validate an action for ``robot``; return it as an int (see :func:`evac2d.engines.base.check_action`)."""
+        return check_action(robot, action)
 
     def robot_turn(self, action: int) -> float:
         """Play the current robot's turn (AEC order) and advance the turn order.

@@ -51,8 +51,8 @@ import pymunk
 import pymunk.batch as batch
 
 from evac2d.config import ScenarioConfig
-from evac2d.controller import check_action, check_actions, relaxation_force, velocity_commands
-from evac2d.engines.base import EXIT, HUMAN, ROBOT, WALL, DoorPlan, Snapshot, draw_spawn_cells
+from evac2d.controller import check_actions, relaxation_force, velocity_commands
+from evac2d.engines.base import EXIT, HUMAN, ROBOT, WALL, DoorPlan, Snapshot, check_action, draw_spawn_cells
 from evac2d.engines.physics_world import (
     HUMAN_FILTER,
     HUMAN_TYPE,
@@ -333,7 +333,7 @@ class PhysicsEngine:
         return self._vel[self.n_robots:].copy()
 
     def check_action(self, robot: int, action: object) -> int:
-        """Validate an action for ``robot``; return it as an int (see :func:`evac2d.controller.check_action`)."""
+        """Validate an action for ``robot``; return it as an int (see :func:`evac2d.engines.base.check_action`)."""
         return check_action(robot, action)
 
     # ------------------------------------------------------------------ step
