@@ -199,14 +199,34 @@ class GridAECEnv(_EvacuationMixin, AECEnv):
 
 
 class EvacuationParallelEnv(_EvacuationMixin, ParallelEnv):
-    """The evacuation world with all robots acting at once (Parallel API).
+    """The evacuation world with all robots acting at once (Parallel API), grid or physics mode.
 
-    Grid mode: all robots observe the grid as the round starts; their moves
-    are then resolved in index order, as in the AEC env, and the humans move.
-    Physics mode: the robots' velocity commands apply simultaneously for one
-    decision step. Spaces, rewards and episode end are those of
-    :class:`GridAECEnv`; truncation comes when ``max_cycles`` robot turns are
-    counted (``rounds * n_robots`` in the physics mode).
+    **Grid mode** (``evac2d/Grid-v0``): all robots observe the grid as the
+    round starts; their moves are then resolved in index order, as in
+    :class:`GridAECEnv`, and the humans move. A round cut short by
+    ``max_cycles`` (counted in robot turns) ends the episode; the robots that
+    did not act in it get reward 0.
+
+    **Physics mode** (``evac2d/Physics-v0``): robots and humans are pymunk
+    circles (defaults: radius 0.25 m / 0.2 m) in metres and seconds, walls are
+    segments, doors sensors. The 9 actions are velocity commands (8 compass
+    directions at the robot's maximum speed, or stop) toward which a
+    relaxation force drives the body; one step lasts the time a human at free
+    speed needs for one cell (so one step matches one grid round) in substeps
+    of at most 0.05 s, and all commands apply together. Humans follow the
+    paper's rule in continuous form. Truncation comes at ``max_cycles`` robot
+    turns, i.e. ``steps * n_robots``.
+
+    **Observation space.** ``paper``: the uint8 code grid (rasterised in the
+    physics mode, so grid policies run unchanged); ``continuous`` (physics
+    only): a fixed-size vector, see :mod:`evac2d.observations`.
+
+    **Rewards.** The grid's terms; in the physics mode ``collide`` and ``wall``
+    apply when a contact begins and STAY is no collision (see
+    :mod:`evac2d.engines.physics`).
+
+    Arguments, action space and version history as in :class:`GridAECEnv`,
+    plus ``mode`` (``"grid"`` or ``"physics"``).
     """
 
     metadata = {"name": "evac2d_v0", "render_modes": RENDER_MODES, "render_fps": 10}
