@@ -40,19 +40,6 @@ def write_recipe(folder: Path, algorithm: str = "DQN", mode: str = "grid", total
     return path
 
 
-def physics_unavailable() -> str | None:
-    """Why the physics mode cannot be trained here, or None if it can."""
-    try:
-        from evac2d.envs import physics_parallel_env
-
-        env = physics_parallel_env(max_cycles=30)
-        env.reset(seed=0)
-        env.step({a: STAY for a in env.agents})
-    except Exception as error:  # noqa: BLE001 - any failure means the engine is not ready
-        return f"physics mode not available yet: {error!r}"
-    return None
-
-
 # ------------------------------------------------------------------ recipes
 def test_recipe_loads_the_shipped_baseline() -> None:
     recipe = load_recipe(Path(__file__).parents[1] / "policies" / "paper_baseline_dqn.toml")
@@ -319,11 +306,8 @@ def test_resume_without_checkpoint_fails(tmp_path: Path) -> None:
         run_training(write_recipe(tmp_path), resume=True, progress_bar=False)
 
 
-@pytest.mark.parametrize("algorithm", ["DQN", "PPO"])
+@pytest.mark.parametrize("algorithm", ["DQN", "PPO", "A2C"])
 def test_physics_mode_trains_with_the_same_recipe(tmp_path: Path, algorithm: str) -> None:
-    reason = physics_unavailable()
-    if reason:
-        pytest.skip(reason)
     path = write_recipe(tmp_path, algorithm, mode="physics", total_steps=300, checkpoint_interval=300,
                         eval_episodes=0)
     result = run_training(path, progress_bar=False)
