@@ -168,18 +168,16 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from evac2d.evaluate import evaluate, make_eval_env
+    from evac2d.evaluate import evaluate
     from evac2d.metrics import aggregate, format_table
     from evac2d.policies import SwitchingPolicy, load_policy
 
     config = scenario_from_args(args)
-    env = make_eval_env(config, args.mode)
-    space = env.observation_space(env.possible_agents[0])
-    policy = load_policy(args.policy or default_policy(), observation_space=space)
+    policy = load_policy(args.policy or default_policy())
     if (args.switch_to is None) != (args.switch_after is None):
         raise ValueError("--switch-to and --switch-after go together")
     if args.switch_to is not None:
-        policy = SwitchingPolicy(policy, load_policy(args.switch_to, observation_space=space), args.switch_after)
+        policy = SwitchingPolicy(policy, load_policy(args.switch_to), args.switch_after)
     episodes = evaluate(policy, config, args.mode, args.episodes, args.seed, progress=not args.quiet)
     summary = aggregate(episodes)
     if args.save:
@@ -259,8 +257,11 @@ def _size(text: str) -> tuple[int, int]:
 
 def cmd_render(args: argparse.Namespace) -> int:
     from evac2d.recording import render_episode_video
+    from evac2d.video import VIDEO_SUFFIXES
 
     width, height = _size(args.size)
+    if Path(args.out).suffix.lower() not in VIDEO_SUFFIXES:
+        raise ValueError(f"--out {args.out!r}: the suffix must be one of {', '.join(VIDEO_SUFFIXES)}")
     config = scenario_from_args(args)
     policy = args.policy or default_policy()
     path, metrics, n_frames = render_episode_video(

@@ -84,8 +84,12 @@ def evaluate(policy: Policy | str | Path, scenario: ScenarioConfig | str | None 
         raise ValueError(f"episodes must be >= 1, not {episodes}")
     config = resolve_scenario(scenario)
     env = make_eval_env(config, mode)
+    space = env.observation_space(env.possible_agents[0])
     if not hasattr(policy, "act"):
-        policy = load_policy(policy, observation_space=env.observation_space(env.possible_agents[0]))
+        policy = load_policy(policy)
+    for part in (policy, getattr(policy, "first", None), getattr(policy, "second", None)):
+        if hasattr(part, "check_observation_space"):
+            part.check_observation_space(space)
     iterator = range(episodes)
     if progress:
         from tqdm import tqdm

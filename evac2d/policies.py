@@ -21,10 +21,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from evac2d.engines.base import ACTION_OFFSETS, EMPTY, EXIT, STAY
+from evac2d.engines.base import ACTION_OFFSETS, EMPTY, EXIT, N_ACTIONS, STAY
 from evac2d.geometry import exit_distance_field, nearest_exit_distance
 
 GUIDE_NAMES = ("guide", "scripted")
+PAPER_GRID_SHAPE = (20, 20)
+"""The observation shape of the paper's own policies."""
 
 
 class Policy(Protocol):
@@ -102,6 +104,14 @@ class SB3Policy:
     def reset(self) -> None:
         """Nothing to reset: the policies are feed-forward."""
 
+    def check_observation_space(self, space: Any) -> None:
+        """Raise ``ValueError`` if the model was trained on observations unlike ``space``."""
+        expected = self.model.observation_space
+        if getattr(expected, "shape", None) != getattr(space, "shape", None):
+            raise ValueError(f"policy {self.name} expects observations of shape {expected.shape}, the scenario "
+                             f"gives {space.shape}: choose the observation kind it was trained with "
+                             "(--set observation=\"paper\" or \"continuous\")")
+
     def act(self, observation: np.ndarray, robot: int, engine: Any) -> int:
         if self.normalizer is not None:
             observation = self.normalizer.normalize_obs(observation)
@@ -127,14 +137,15 @@ class SwitchingPolicy:
         return policy.act(observation, robot, engine)
 
 
-def load_policy(spec: str | Path, observation_space: Any = None, n_actions: int = 9) -> Policy:
+def load_policy(spec: str | Path) -> Policy:
     """A policy from a spec: ``"guide"`` or a path to an SB3 ``.zip``.
+
+    The paper's legacy files (SB3 1.5, gym 0.21) pickled gym spaces and
+    schedules that no longer load; they are replaced by the paper's spaces
+    (the 20 x 20 code grid, 9 actions) and constant schedules.
 
     Args:
         spec: ``"guide"`` / ``"scripted"``, or the path of a saved model.
-        observation_space: The env's observation space; needed for the paper's
-            legacy (SB3 1.5, gym 0.21) files, whose pickled spaces no longer load.
-        n_actions: Size of the discrete action space (legacy files).
 
     Raises:
         FileNotFoundError: No such file.
@@ -154,13 +165,11 @@ def load_policy(spec: str | Path, observation_space: Any = None, n_actions: int 
     if sb3_version.startswith("1."):
         from gymnasium import spaces
 
-        if observation_space is None:
-            from evac2d.observations import paper_space
+        from evac2d.observations import paper_space
 
-            observation_space = paper_space((20, 20))
         kwargs["custom_objects"] = {
-            "observation_space": observation_space,
-            "action_space": spaces.Discrete(n_actions),
+            "observation_space": paper_space(PAPER_GRID_SHAPE),
+            "action_space": spaces.Discrete(N_ACTIONS),
             "lr_schedule": _constant_zero,
             "exploration_schedule": _constant_zero,
             "replay_buffer_kwargs": {},

@@ -25,7 +25,7 @@ def record_snapshots(config: ScenarioConfig, mode: str, policy: Policy | str | P
     """Play one episode and keep the snapshot after reset and after every round."""
     env = make_eval_env(config, mode)
     if not hasattr(policy, "act"):
-        policy = load_policy(policy, observation_space=env.observation_space(env.possible_agents[0]))
+        policy = load_policy(policy)
     snapshots: list[Snapshot] = []
     metrics = run_episode(env, policy, seed, on_step=lambda e: snapshots.append(e.snapshot()))
     return snapshots, metrics
