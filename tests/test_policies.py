@@ -70,3 +70,12 @@ def test_guide_is_a_floor_in_both_modes():
     for mode in ("grid", "physics"):
         summary = evaluate_summary("guide", "baseline", mode=mode, episodes=5, seed=0)
         assert summary["robots_inside"]["mean"] == 0.0   # every robot walks out
+
+
+def test_policy_observation_mismatch_is_a_clear_error():
+    from evac2d.shipped import shipped_policy_path
+
+    path = shipped_policy_path("paper_baseline_dqn")
+    assert path is not None, "the shipped grid policy is missing from policies/"
+    with pytest.raises(ValueError, match=r"expects observations of shape \(20, 20\), the scenario gives \(58,\)"):
+        evaluate_summary(path, ScenarioConfig(observation="continuous"), mode="physics", episodes=1)
