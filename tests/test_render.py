@@ -152,7 +152,7 @@ def test_compose_side_by_side(baseline):
 
 @pytest.mark.parametrize("suffix", [".mp4", ".gif"])
 def test_video_decodes_with_frame_count_and_size(tmp_path, baseline, suffix):
-    imageio = pytest.importorskip("imageio.v3")
+    import imageio.v3 as imageio
     snaps = demo_snapshots(baseline, 7, "grid")
     renderer = FrameRenderer(baseline, 160, 120)
     path = write_video((renderer.render(s) for s in snaps), tmp_path / f"episode{suffix}", fps=5)
@@ -160,10 +160,14 @@ def test_video_decodes_with_frame_count_and_size(tmp_path, baseline, suffix):
     frames = imageio.imread(path, index=None)
     assert frames.shape == (7, 120, 160, 3)
     assert [p.name for p in tmp_path.iterdir()] == [f"episode{suffix}"]
+    if suffix == ".mp4":
+        import imageio.v2
+
+        assert imageio.v2.get_reader(path).get_meta_data()["codec"] == "h264"
 
 
 def test_mp4_odd_size_is_padded_even(tmp_path):
-    imageio = pytest.importorskip("imageio.v3")
+    import imageio.v3 as imageio
     frames = [np.full((51, 63, 3), 40 * i, np.uint8) for i in range(3)]
     path = write_video(frames, tmp_path / "odd.mp4")
     assert imageio.imread(path, index=None).shape == (3, 52, 64, 3)
