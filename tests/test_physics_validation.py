@@ -1,6 +1,6 @@
 """Validation of the physics mode's humans against pedestrian dynamics (RiMEA 1, RiMEA 6, bottleneck).
 
-The scenarios live in :mod:`evac2d.validation` (``scripts/validation.py`` prints the figures).
+The scenarios live in :mod:`evac2d.validation` (``scripts/validate_physics.py`` prints the figures).
 """
 
 from __future__ import annotations
