@@ -87,9 +87,9 @@ def evaluate(policy: Policy | str | Path, scenario: ScenarioConfig | str | None 
     space = env.observation_space(env.possible_agents[0])
     if not hasattr(policy, "act"):
         policy = load_policy(policy)
-    for part in (policy, getattr(policy, "first", None), getattr(policy, "second", None)):
-        if hasattr(part, "check_observation_space"):
-            part.check_observation_space(space)
+    check = getattr(policy, "check_observation_space", None)  # learned policies know their space
+    if check is not None:
+        check(space)
     iterator = range(episodes)
     if progress:
         from tqdm import tqdm

@@ -53,14 +53,14 @@ class ScriptedGuide:
     name = "guide"
 
     def __init__(self) -> None:
-        self._fields: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._fields: dict[tuple[bytes, tuple], tuple[np.ndarray, np.ndarray]] = {}
 
     def reset(self) -> None:
         """Nothing to reset: the guide has no memory."""
 
     def _field(self, engine: Any) -> tuple[np.ndarray, np.ndarray]:
         grid_map = engine.grid_map
-        key = id(grid_map)
+        key = (grid_map.walls.tobytes(), grid_map.exit_cells)  # random-exit episodes change the doors
         if key not in self._fields:
             if len(self._fields) > 64:
                 self._fields.clear()
@@ -131,6 +131,13 @@ class SwitchingPolicy:
     def reset(self) -> None:
         self.first.reset()
         self.second.reset()
+
+    def check_observation_space(self, space: Any) -> None:
+        """Check both policies of the schedule against the env's observation space."""
+        for policy in (self.first, self.second):
+            check = getattr(policy, "check_observation_space", None)
+            if check is not None:
+                check(space)
 
     def act(self, observation: np.ndarray, robot: int, engine: Any) -> int:
         policy = self.first if engine.round < self.switch_after else self.second

@@ -125,6 +125,14 @@ def cell_centres_m(cells: np.ndarray, cell_size_m: float) -> np.ndarray:
     return np.stack([(cells[:, 1] + 0.5) * cell_size_m, (cells[:, 0] + 0.5) * cell_size_m], axis=1)
 
 
+def static_codes(grid_map: GridMap) -> np.ndarray:
+    """The map's cell codes without bodies: ``(rows, cols)`` uint8, WALL and EXIT on EMPTY."""
+    codes = np.full(grid_map.shape, EMPTY, dtype=np.uint8)
+    codes[grid_map.walls] = WALL
+    codes[grid_map.exits] = EXIT
+    return codes
+
+
 class DoorPlan:
     """The doors of each episode: the map's own, or one random 2-cell door per episode.
 

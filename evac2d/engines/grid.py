@@ -26,11 +26,11 @@ from evac2d.engines.base import (
     EXIT,
     HUMAN,
     ROBOT,
-    WALL,
     DoorPlan,
     Snapshot,
     check_action,
     draw_spawn_cells,
+    static_codes,
 )
 from evac2d.geometry import exit_view, nearest_exit_distance, visibility_table
 from evac2d.maps import GridMap, check_capacity, load_map
@@ -63,9 +63,7 @@ class MapTables:
         """Compute the tables for ``grid_map`` and a human vision of ``vision`` cells."""
         rows, cols = grid_map.shape
         n = rows * cols
-        codes = np.zeros(grid_map.shape, dtype=np.uint8)
-        codes[grid_map.walls] = WALL
-        codes[grid_map.exits] = EXIT
+        codes = static_codes(grid_map)
         table = visibility_table(grid_map.walls)
         flat_idx = table.cells[:, 0] * cols + table.cells[:, 1]
         los = np.zeros((n, n), dtype=np.uint8)

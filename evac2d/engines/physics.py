@@ -52,7 +52,15 @@ import pymunk.batch as batch
 
 from evac2d.config import ScenarioConfig
 from evac2d.controller import check_actions, relaxation_force, velocity_commands
-from evac2d.engines.base import EXIT, HUMAN, ROBOT, WALL, DoorPlan, Snapshot, check_action, draw_spawn_cells
+from evac2d.engines.base import (
+    HUMAN,
+    ROBOT,
+    DoorPlan,
+    Snapshot,
+    check_action,
+    draw_spawn_cells,
+    static_codes,
+)
 from evac2d.engines.physics_world import (
     HUMAN_FILTER,
     HUMAN_TYPE,
@@ -205,8 +213,7 @@ class PhysicsEngine:
         kind = np.where(grid_map.walls, _WALL_CELL, _FLOOR_CELL)
         kind[grid_map.exits] = _EXIT_CELL
         self._cell_kind = kind.ravel().astype(np.int8)
-        self._base_codes = np.where(grid_map.walls, WALL, 0).astype(np.uint8)
-        self._base_codes[grid_map.exits] = EXIT
+        self._base_codes = static_codes(grid_map)
         self._reset_done = True
 
     def _geometry_for(self, grid_map: GridMap) -> WorldGeometry:
