@@ -28,6 +28,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from evac2d.maps import NEIGHBOUR_OFFSETS, Cell, GridMap
 
@@ -354,3 +356,43 @@ def exit_distance_field(grid_map: GridMap) -> np.ndarray:
                 field[rr, cc] = field[r, c] + 1
                 queue.append((rr, cc))
     return field
+
+
+def _floor_graph_cached(walls_bytes: bytes, shape: tuple[int, int]) -> csr_matrix:
+    walls = np.frombuffer(walls_bytes, dtype=bool).reshape(shape)
+    rows, cols = shape
+    floor = ~walls
+    flat = np.arange(rows * cols).reshape(shape)
+    heads, tails = [], []
+    for dr, dc in NEIGHBOUR_OFFSETS:
+        r0, r1 = max(0, -dr), rows - max(0, dr)
+        c0, c1 = max(0, -dc), cols - max(0, dc)
+        both = floor[r0:r1, c0:c1] & floor[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
+        heads.append(flat[r0:r1, c0:c1][both])
+        tails.append(flat[r0 + dr:r1 + dr, c0 + dc:c1 + dc][both])
+    head, tail = np.concatenate(heads), np.concatenate(tails)
+    return csr_matrix((np.ones(len(head)), (head, tail)), shape=(rows * cols, rows * cols))
+
+
+_floor_graph = lru_cache(maxsize=64)(_floor_graph_cached)
+
+
+def move_distance_field(walls: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    """Moves needed from each cell to the nearest of ``sources`` (8 directions, walls block).
+
+    The same moves as :func:`exit_distance_field`, from any set of cells, by
+    SciPy's Dijkstra on the floor's neighbour graph (cached per wall layout).
+
+    Args:
+        walls: ``(rows, cols)`` bool wall mask.
+        sources: Flat indices (``row * cols + col``) of the source cells; an empty array gives all ``inf``.
+
+    Returns:
+        ``(rows, cols)`` float array; 0 on the sources, ``inf`` on walls and on cells that reach no source.
+    """
+    shape = walls.shape
+    if not len(sources):
+        return np.full(shape, np.inf)
+    graph = _floor_graph(np.ascontiguousarray(walls, dtype=bool).tobytes(), shape)
+    field = dijkstra(graph, directed=True, indices=np.unique(sources), min_only=True)
+    return np.asarray(field).reshape(shape)

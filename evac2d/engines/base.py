@@ -255,6 +255,10 @@ class Engine(Protocol):
     def code_grid(self) -> np.ndarray:
         """The paper's ``(rows, cols)`` uint8 grid of cell codes (a copy)."""
 
+    @property
+    def human_follows(self) -> np.ndarray:
+        """``(n_humans,)`` int: the robot each human chose to follow at the last human update, -1 for none."""
+
 
 def draw_spawn_cells(grid_map: GridMap, n_robots: int, n_humans: int,
                      rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -324,6 +324,11 @@ class GridEngine(ClockViews):
         return self.humans.inside
 
     @property
+    def human_follows(self) -> np.ndarray:
+        """``(n_humans,)`` int: the robot each human followed at its last update, -1 for an exit or nothing."""
+        return np.array(self.humans.robot, dtype=np.int64)
+
+    @property
     def human_exit_round(self) -> list[int]:
         """Per human, the round in which it exited, -1 if not."""
         return self.humans.exit_round

@@ -28,7 +28,7 @@
 
   Missing entries are zero with flag 0 (padding), nearest first.
 
-``local`` layout. The first ``5 * window * window`` entries are the planes
+``local`` layout. The first ``7 * window * window`` entries are the planes
 of :data:`LOCAL_CHANNELS`, each ``window`` x ``window`` in row-major order
 (row 0 at the top, the observer's cell at the centre ``(window // 2,
 window // 2)``), planes in this order:
@@ -42,11 +42,23 @@ window // 2)``), planes in this order:
      :func:`evac2d.geometry.exit_distance_field`) over the largest such
      distance on the map, so 0 on exits and 1 at the farthest floor cell;
      1 on walls, on cells that cannot reach an exit and outside the map.
+  5. ``needy_distance``: moves (8 directions, walls block) to the nearest
+     *needy* human, one inside whose cell sees no exit within vision
+     (:func:`evac2d.geometry.exit_view`: the humans a guide must fetch), over
+     twice the scale of ``exit_distance`` (two floor cells are at most that
+     far apart through one exit), clipped to 1; 1 everywhere when nobody is
+     needy, on walls, on cells that reach no needy human and outside the map. The field covers the whole
+     building, so its slope in the window points the way to needy humans far
+     outside it, around walls.
+  6. ``follower``: 1 where a human following the observer lies (the robot
+     each human chose at the engine's last human update,
+     :attr:`~evac2d.engines.base.Engine.human_follows`).
 
 Then the :data:`LOCAL_GLOBALS`: the fraction of humans still inside, the
 share of the episode's budget used (:attr:`EpisodeClock.fraction_used
 <evac2d.engines.base.EpisodeClock.fraction_used>`: turns of ``max_cycles`` or
-time of ``time_limit_s``, whichever is further, in [0, 1]), the
+time of ``time_limit_s``, whichever is further, in [0, 1]), the needy humans
+and the observer's followers as fractions of all humans, the
 observer's position over the map's width and height (its centre, in [0, 1]),
 and its heading (the unit direction ``(x, y)`` of its last move, zero after
 standing still; the only entries in [-1, 1], all others are in [0, 1]).
@@ -65,8 +77,8 @@ A flat float32 ``Box`` with entries in [0, 1] (heading [-1, 1]) works there
 unchanged and with SB3's ``MlpPolicy`` as it is; a CNN features extractor
 recovers the planes with :func:`split_local` (works on numpy arrays and torch
 tensors with any leading batch dimensions). It is float32 because the
-distance plane and the globals are fractions: 4.5 kB per observation at
-``window = 15`` (about 0.9 GB for a DQN replay buffer of 1e5 transitions,
+distance planes and the globals are fractions: 6.3 kB per observation at
+``window = 15`` (about 1.3 GB for a DQN replay buffer of 1e5 transitions,
 observation and next observation), against 400 B for ``paper``.
 """
 
@@ -78,7 +90,7 @@ import numpy as np
 from gymnasium import spaces
 
 from evac2d.engines.base import EXIT, HUMAN, ROBOT, WALL, Engine
-from evac2d.geometry import exit_distance_field
+from evac2d.geometry import cells_of_points, exit_distance_field, exit_view, move_distance_field
 from evac2d.maps import GridMap
 
 N_EXITS = 4
@@ -89,9 +101,9 @@ CONTINUOUS_SIZE = 4 + 3 * (N_EXITS + N_ROBOTS + N_HUMANS)
 EGO = 5
 """Code of the observer's own cell in the ``paper_ego`` observation."""
 
-LOCAL_CHANNELS = ("wall", "exit", "human", "robot", "exit_distance")
+LOCAL_CHANNELS = ("wall", "exit", "human", "robot", "exit_distance", "needy_distance", "follower")
 """The planes of the ``local`` observation, in order."""
-LOCAL_GLOBALS = ("humans_inside", "time_used", "x", "y", "heading_x", "heading_y")
+LOCAL_GLOBALS = ("humans_inside", "time_used", "needy", "followers", "x", "y", "heading_x", "heading_y")
 """The global numbers after the planes of the ``local`` observation, in order."""
 _PLANE_CODES = np.array([WALL, EXIT, HUMAN, ROBOT], dtype=np.uint8).reshape(4, 1, 1)
 """The cell code behind each of the first four planes (grid mode: the planes are the code grid)."""
@@ -130,7 +142,8 @@ def split_local(obs: Any, window: int) -> tuple[Any, Any]:
         window: The window side the observations were built with.
 
     Returns:
-        ``(planes (..., 5, window, window), globals (..., 6))``, views where possible.
+        ``(planes (..., len(LOCAL_CHANNELS), window, window), globals (..., len(LOCAL_GLOBALS)))``, views
+        where possible.
 
     Raises:
         ValueError: The last dimension is not ``local_size(window)``.
@@ -215,6 +228,11 @@ _LAYER_CACHE: dict[tuple[bytes, tuple[int, int], tuple, int], np.ndarray] = {}
 _LAYER_CACHE_SIZE = 64
 
 
+def distance_scale(exit_field: np.ndarray) -> float:
+    """The moves that map to 1 in the distance planes: the largest exit distance on the map (at least 1)."""
+    return max(float(exit_field.max()), 1.0)
+
+
 def local_static_layers(grid_map: GridMap, half: int) -> np.ndarray:
     """``(3, rows + 2 half, cols + 2 half)`` float32 wall, exit and exit-distance planes, padded.
 
@@ -232,7 +250,7 @@ def local_static_layers(grid_map: GridMap, half: int) -> np.ndarray:
         layers[0][inner] = grid_map.walls
         layers[1][inner] = grid_map.exits
         field = exit_distance_field(grid_map).astype(np.float32)
-        scale = max(float(field.max()), 1.0)
+        scale = distance_scale(field)
         layers[2][inner] = np.where(field >= 0, field / scale, 1.0)
         layers.setflags(write=False)
         if len(_LAYER_CACHE) >= _LAYER_CACHE_SIZE:
@@ -262,6 +280,10 @@ class LocalObserver:
         self._map: GridMap | None = None
         self._layers = np.zeros((0, 0, 0), dtype=np.float32)
         self._padded_codes = np.zeros((0, 0), dtype=np.uint8)
+        self._best_exit = np.zeros((0, 0), dtype=np.int64)
+        self._scale = 1.0
+        self._needy_key: bytes | None = None
+        self._needy_plane = np.ones((0, 0), dtype=np.float32)
 
     def _refresh(self, grid_map: GridMap) -> None:
         """Planes of a new map (an episode with other doors, or another map)."""
@@ -269,7 +291,29 @@ class LocalObserver:
         self._layers = local_static_layers(grid_map, h)
         rows, cols = grid_map.shape
         self._padded_codes = np.full((rows + 2 * h, cols + 2 * h), WALL, dtype=np.uint8)
+        self._best_exit = exit_view(grid_map, self.engine.config.vision).best_exit
+        self._scale = distance_scale(exit_distance_field(grid_map))
+        self._needy_key = None
+        self._needy_plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
         self._map = grid_map
+
+    def _humans(self, robot: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cells ``(rows, cols)`` of the humans inside, and which of them follow ``robot``."""
+        engine = self.engine
+        inside = np.asarray(engine.human_inside, dtype=bool)
+        rows, cols = cells_of_points(engine.human_xy[inside], engine.grid_map.cell_size_m, engine.grid_map.shape)
+        return rows, cols, engine.human_follows[inside] == robot
+
+    def _needy_distance(self, needy_flat: np.ndarray) -> np.ndarray:
+        """The padded ``needy_distance`` plane for needy humans on the flat cells ``needy_flat`` (cached)."""
+        key = needy_flat.tobytes()
+        if key != self._needy_key:
+            grid_map, h = self._map, self.half
+            rows, cols = grid_map.shape
+            field = move_distance_field(grid_map.walls, needy_flat) / (2.0 * self._scale)
+            self._needy_plane[h:h + rows, h:h + cols] = np.minimum(field, 1.0)
+            self._needy_key = key
+        return self._needy_plane
 
     def _mark(self, plane: np.ndarray, xy: np.ndarray, r0: int, c0: int, inv_cell: float) -> None:
         """Set ``plane`` to 1 on the window cells holding the points ``xy``."""
@@ -320,16 +364,27 @@ class LocalObserver:
         if engine.mode == "grid" and engine.robot_inside[robot]:
             n_inside = self._planes_from_codes(planes, r0, c0)
             rows, cols = grid_map.shape
-            g[2], g[3] = (c0 + 0.5) / cols, (r0 + 0.5) / rows
+            g[4], g[5] = (c0 + 0.5) / cols, (r0 + 0.5) / rows
         else:
             n_inside = self._planes_from_positions(planes, robot, r0, c0)
             width, height = grid_map.size_m
             x, y = engine.robot_xy[robot]
-            g[2], g[3] = min(max(x / width, 0.0), 1.0), min(max(y / height, 0.0), 1.0)
+            g[4], g[5] = min(max(x / width, 0.0), 1.0), min(max(y / height, 0.0), 1.0)
+        rows, cols, following = self._humans(robot)
+        needy = self._best_exit[rows, cols] < 0
+        needy_flat = np.unique(rows[needy] * grid_map.shape[1] + cols[needy])
+        planes[5] = self._needy_distance(needy_flat)[r0:r0 + w, c0:c0 + w]
+        h = self.half
+        rr, cc = rows[following] - (r0 - h), cols[following] - (c0 - h)
+        keep = (rr >= 0) & (rr < w) & (cc >= 0) & (cc < w)
+        planes[6][rr[keep], cc[keep]] = 1.0
         n_humans = engine.config.n_humans
-        g[0] = n_inside / n_humans if n_humans else 0.0
+        if n_humans:
+            g[0] = n_inside / n_humans
+            g[2] = int(needy.sum()) / n_humans
+            g[3] = int(following.sum()) / n_humans
         g[1] = engine.clock.fraction_used
-        g[4:6] = engine.robot_heading[robot]
+        g[6:8] = engine.robot_heading[robot]
         return out
 
 

@@ -299,7 +299,7 @@ class GridAECEnv(_EvacuationMixin, AECEnv):
       every robot (the paper's, byte for byte).
     * ``paper_ego``: ``Box(0, 5, (rows, cols), uint8)``, the same grid with
       the observer's own cell coded 5.
-    * ``local``: ``Box(0, 1, (5 * window**2 + 6,), float32)`` (the last two
+    * ``local``: ``Box(0, 1, (7 * window**2 + 8,), float32)`` (the last two
       entries in [-1, 1]): a ``window`` x ``window`` window (default 15)
       centred on the observer, planes wall, exit, humans, other robots, exit
       distance (cells outside the map are wall), then humans still inside
@@ -448,7 +448,7 @@ class EvacuationParallelEnv(_EvacuationMixin, ParallelEnv):
       grid (rasterised in the physics mode, so grid policies run unchanged).
     * ``paper_ego``: ``Box(0, 5, (rows, cols), uint8)``, the same grid with
       the observer's own cell coded 5.
-    * ``local``: ``Box(0, 1, (5 * window**2 + 6,), float32)`` (heading entries
+    * ``local``: ``Box(0, 1, (7 * window**2 + 8,), float32)`` (heading entries
       in [-1, 1]): egocentric ``window`` x ``window`` planes (wall, exit,
       humans, other robots, exit distance; outside the map is wall) and six global
       numbers, as in :class:`GridAECEnv`; in the physics mode the planes are

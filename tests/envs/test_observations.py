@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from evac2d.actions import STAY
 from evac2d.config import ScenarioConfig
 from evac2d.engines.base import HUMAN, ROBOT
 from evac2d.engines.grid import GridEngine
@@ -23,7 +24,7 @@ from evac2d.envs.observations import (
 from evac2d.envs.pettingzoo import physics_parallel_env
 from tests.conftest import make_map
 
-WALL_P, EXIT_P, HUMAN_P, ROBOT_P, DIST_P = range(5)
+WALL_P, EXIT_P, HUMAN_P, ROBOT_P, DIST_P, NEEDY_P, FOLLOWER_P = range(7)
 
 ROOM = [
     "#EE######",
@@ -38,9 +39,10 @@ ROOM = [
 
 
 def grid_engine(rows: list[str], robot_cells, human_cells, window: int = 5, max_cycles: int = 100,
-                random_move_prob: float = 0.25) -> GridEngine:
+                random_move_prob: float = 0.25, vision: float = 7.0) -> GridEngine:
     config = ScenarioConfig(n_robots=len(robot_cells), n_humans=len(human_cells), window=window,
-                            max_cycles=max_cycles, observation="local", random_move_prob=random_move_prob)
+                            max_cycles=max_cycles, observation="local", random_move_prob=random_move_prob,
+                            vision=vision)
     engine = GridEngine(config, grid_map=make_map(rows))
     engine.reset(np.random.default_rng(0), robot_cells=robot_cells, human_cells=human_cells)
     return engine
@@ -79,7 +81,32 @@ def test_local_window_content_at_the_border():
     # the other robot at (3, 3) is at window (4, 4); the observer is not drawn
     assert np.argwhere(planes[ROBOT_P]).tolist() == [[4, 4]]
     assert dict(zip(LOCAL_GLOBALS, g.tolist())) == pytest.approx(
-        {"humans_inside": 1.0, "time_used": 0.0, "x": 1.5 / 9, "y": 1.5 / 7, "heading_x": 0.0, "heading_y": 0.0})
+        {"humans_inside": 1.0, "time_used": 0.0, "needy": 0.5, "followers": 0.0, "x": 1.5 / 9, "y": 1.5 / 7,
+         "heading_x": 0.0, "heading_y": 0.0})
+    # (5, 7) sees no door within vision 7 (7.07 cells to (0, 2)): needy, 6 moves from the own cell, 4 from (1, 3)
+    assert planes[NEEDY_P][2, 4] == pytest.approx(4 / 10)    # scale: twice the largest exit distance
+    assert planes[NEEDY_P][2, 2] == pytest.approx(6 / 10)
+    assert np.all(planes[NEEDY_P][expected_walls == 1] == 1.0)
+    assert not planes[FOLLOWER_P].any()                       # nobody has chosen a robot yet
+
+
+def test_needy_distance_and_follower_planes_after_a_round():
+    # vision 3: the human at (5, 7) sees no door; robot 0 at (4, 5) is in its sight, robot 1 at (1, 1) is not
+    engine = grid_engine(ROOM, robot_cells=[(4, 5), (1, 1)], human_cells=[(5, 7), (1, 3)], vision=3.0,
+                         random_move_prob=0.0)
+    engine.step_round([STAY, STAY])
+    assert engine.human_follows.tolist()[0] == 0
+    planes, g = planes_and_globals(engine, 0)
+    r, c = np.argwhere(planes[FOLLOWER_P]).tolist()[0]
+    human_r, human_c = engine.t.row_of[engine.humans.pos[0]], engine.t.col_of[engine.humans.pos[0]]
+    assert (r - 2 + 4, c - 2 + 5) == (human_r, human_c)       # window centre (2, 2) is the robot's cell (4, 5)
+    assert planes[NEEDY_P][r, c] == 0.0                       # the needy human's own cell
+    assert g[LOCAL_GLOBALS.index("followers")] == pytest.approx(0.5)
+    assert g[LOCAL_GLOBALS.index("needy")] == pytest.approx(0.5)
+    other, g1 = planes_and_globals(engine, 1)
+    assert not other[FOLLOWER_P].any() and g1[LOCAL_GLOBALS.index("followers")] == 0.0
+    # robot 1's window (rows -1..3, cols -1..3) is far from the needy human: the plane still slopes toward it
+    assert other[NEEDY_P][2, 4] < other[NEEDY_P][2, 2] < 1.0
 
 
 def test_local_window_in_the_middle_and_after_moves():
@@ -97,8 +124,8 @@ def test_local_window_in_the_middle_and_after_moves():
     planes, g = planes_and_globals(engine, 0)
     assert planes[WALL_P][1, 1] == 1                          # the pillar, one column further left
     assert g[1] == pytest.approx(1 / 10)                      # one robot turn of max_cycles = 10
-    assert g[2] == pytest.approx(5.5 / 9)
-    assert (g[4], g[5]) == (1.0, 0.0)                         # heading: right
+    assert g[4] == pytest.approx(5.5 / 9)
+    assert (g[6], g[7]) == (1.0, 0.0)                         # heading: right
 
 
 def test_local_humans_fraction_counts_only_humans_inside():
@@ -169,8 +196,8 @@ def test_physics_local_planes_are_the_floor_raster_around_the_robot():
                     expected[r, c] = 1
             assert np.array_equal(planes[plane], expected)
         width, height = engine.grid_map.size_m
-        assert g[2:4] == pytest.approx(engine.robot_xy[robot] / (width, height), abs=1e-6)
-        assert np.allclose(g[4:6], engine.robot_heading[robot])
+        assert g[4:6] == pytest.approx(engine.robot_xy[robot] / (width, height), abs=1e-6)
+        assert np.allclose(g[6:8], engine.robot_heading[robot])
 
 
 @pytest.mark.parametrize("mode", ["grid", "physics"])
@@ -196,7 +223,7 @@ def test_local_shape_is_the_same_on_maps_of_any_size(tmp_path, mode):
 def test_split_local_works_on_batches_and_names_a_wrong_size():
     batch = np.arange(2 * 3 * local_size(5), dtype=np.float32).reshape(2, 3, -1)
     planes, g = split_local(batch, 5)
-    assert planes.shape == (2, 3, 5, 5, 5) and g.shape == (2, 3, len(LOCAL_GLOBALS))
+    assert planes.shape == (2, 3, len(LOCAL_CHANNELS), 5, 5) and g.shape == (2, 3, len(LOCAL_GLOBALS))
     assert planes[1, 2, 0, 0, 0] == batch[1, 2, 0] and g[0, 0, -1] == batch[0, 0, -1]
     with pytest.raises(ValueError, match=r"local_size\(window=7\)"):
         split_local(batch, 7)

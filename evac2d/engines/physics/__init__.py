@@ -305,6 +305,14 @@ class PhysicsEngine(ClockViews):
         return self._alive[self.n_robots:].copy()
 
     @property
+    def human_follows(self) -> np.ndarray:
+        """``(n_humans,)`` int: the robot each human chose at the last decision step, -1 for none (a copy)."""
+        decisions = self._decisions
+        if decisions is None:
+            return np.full(self.n_humans, -1, dtype=np.int64)
+        return decisions.robot.astype(np.int64)
+
+    @property
     def all_robots_exited(self) -> bool:
         """True when every robot has left the building (vacuously with no robots)."""
         return not self._alive[: self.n_robots].any()
