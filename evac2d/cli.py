@@ -154,6 +154,28 @@ def _checked_policy(spec: str, config: ScenarioConfig, modes: list[str]):  # typ
     return policy
 
 
+def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
+                         args: argparse.Namespace) -> tuple[Any, ScenarioConfig]:
+    """Load a policy, give the scenario the ``local`` observation if the policy was trained on it, and check.
+
+    A learned policy whose observations are ``local`` vectors of the
+    scenario's window runs with ``observation = "local"`` unless
+    ``--set observation=...`` names a kind; every other policy runs with the
+    scenario as given.
+    """
+    from evac2d.envs.observations import local_size
+    from evac2d.eval.policies import load_policy
+
+    policy = load_policy(spec)
+    space = getattr(getattr(policy, "model", None), "observation_space", None)
+    named = any(item.partition("=")[0].strip() == "observation" for item in (getattr(args, "set", None) or []))
+    if (space is not None and not named and config.observation != "local"
+            and tuple(space.shape) == (local_size(config.window),)):
+        config = ScenarioConfig.from_dict({"observation": "local"}, base=config)
+    _check_policy_fits(policy, config, modes)
+    return policy, config
+
+
 def _check_policy_fits(policy: Any, config: ScenarioConfig, modes: list[str]) -> None:
     check = getattr(policy, "check_observation_space", None)  # learned policies know their space
     if check is None:
@@ -354,7 +376,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         raise InputError("--switch-to and --switch-after go together; valid: both or neither")
     _check_outputs(args.save)
     config = scenario_from_args(args)
-    policy = _checked_policy(default_policy() if args.policy is None else args.policy, config, [args.mode])
+    policy, config = _policy_and_scenario(default_policy() if args.policy is None else args.policy, config,
+                                          [args.mode], args)
     if args.switch_to is not None:
         policy = SwitchingPolicy(policy, _checked_policy(args.switch_to, config, [args.mode]), args.switch_after)
     episodes = evaluate(policy, config, args.mode, args.episodes, args.seed, progress=not args.quiet)
@@ -388,7 +411,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     _check_outputs(args.plot)
     config = scenario_from_args(args)
-    policy = _checked_policy(default_policy() if args.policy is None else args.policy, config, ["grid", "physics"])
+    policy, config = _policy_and_scenario(default_policy() if args.policy is None else args.policy, config,
+                                          ["grid", "physics"], args)
     tables = {mode: evaluate_summary(policy, config, mode, args.episodes, args.seed, progress=not args.quiet)
               for mode in ("grid", "physics")}
     if args.plot:
@@ -558,7 +582,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     _check_outputs(args.out)
     config = scenario_from_args(args)
     modes = ["grid", "physics"] if args.compare else [args.mode]
-    policy = _checked_policy(default_policy() if args.policy is None else args.policy, config, modes)
+    policy, config = _policy_and_scenario(default_policy() if args.policy is None else args.policy, config, modes,
+                                          args)
     path, metrics, n_frames = render_episode_video(
         config, args.out, policy=policy, mode=args.mode, seed=args.seed, fps=args.fps, width_px=width,
         height_px=height, compare=args.compare, show_vision=args.vision, show_targets=args.targets,

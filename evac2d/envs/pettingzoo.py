@@ -302,9 +302,12 @@ class GridAECEnv(_EvacuationMixin, AECEnv):
     * ``local``: ``Box(0, 1, (7 * window**2 + 8,), float32)`` (the last two
       entries in [-1, 1]): a ``window`` x ``window`` window (default 15)
       centred on the observer, planes wall, exit, humans, other robots, exit
-      distance (cells outside the map are wall), then humans still inside
-      (fraction), time used (fraction of ``max_cycles``), own position over
-      the map's width and height, own heading. Same shape on every map.
+      distance, distance to the nearest needy human (one who sees no exit),
+      own followers (cells outside the map are wall), then humans still
+      inside, needy humans and own followers (fractions), time used
+      (fraction of ``max_cycles``), own position over the map's width and
+      height, own heading. Same shape on every map
+      (:mod:`evac2d.envs.observations`).
     * ``continuous``: physics mode only (``ValueError`` here).
 
     **State space.** ``state()``: ``Box(0, 4, (rows, cols), uint8)``, the
@@ -450,8 +453,8 @@ class EvacuationParallelEnv(_EvacuationMixin, ParallelEnv):
       the observer's own cell coded 5.
     * ``local``: ``Box(0, 1, (7 * window**2 + 8,), float32)`` (heading entries
       in [-1, 1]): egocentric ``window`` x ``window`` planes (wall, exit,
-      humans, other robots, exit distance; outside the map is wall) and six global
-      numbers, as in :class:`GridAECEnv`; in the physics mode the planes are
+      humans, other robots, exit distance, needy distance, own followers;
+      outside the map is wall) and eight global numbers, as in :class:`GridAECEnv`; in the physics mode the planes are
       the raster ``floor(position / cell_size)`` around the observer's cell.
     * ``continuous`` (physics only): ``Box(-1, 1, (58,), float32)``: own
       position and velocity, then the 4 nearest doors, 4 nearest robots and

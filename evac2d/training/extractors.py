@@ -2,8 +2,8 @@
 
 :class:`LocalCnn` reads the flat ``local`` observation (see
 :mod:`evac2d.envs.observations`): it splits it with
-:func:`~evac2d.envs.observations.split_local` into the five
-``window`` x ``window`` planes and the six global numbers, runs a small CNN
+:func:`~evac2d.envs.observations.split_local` into the
+``window`` x ``window`` planes of ``LOCAL_CHANNELS`` and the ``LOCAL_GLOBALS``, runs a small CNN
 over the planes and concatenates its output with the globals. Because the
 observation stays a flat ``Box``, it is used with ``MlpPolicy`` (SB3's
 ``CnnPolicy`` wants a uint8 image)::

@@ -93,11 +93,15 @@ def test_held_out_evaluation_on_generated_buildings_via_the_cli(tmp_path: Path) 
     out = subprocess.run(
         [sys.executable, "-m", "evac2d.cli", "evaluate", "--policy", str(policy), "--map", "generated",
          "--set", f"map_seeds=[{HELD_OUT_SEEDS[0]},{HELD_OUT_SEEDS[1]}]", "--set", "objective=evacuate",
-         "--set", "observation=local", "--set", "max_cycles=90", "--episodes", "2", "--seed", "0", "--json",
-         "--quiet"], capture_output=True, text=True, cwd=ROOT, check=True)
+         "--set", "max_cycles=90", "--episodes", "2", "--seed", "0", "--json",
+         "--quiet"], capture_output=True, text=True, cwd=ROOT, check=True)  # the policy's local observation is picked
     summary = json.loads(out.stdout)
     metrics = summary.get("metrics", summary)
     assert metrics["evacuated_pct"]["n"] == 2 and 0 <= metrics["evacuated_pct"]["mean"] <= 100
+    named = subprocess.run(
+        [sys.executable, "-m", "evac2d.cli", "evaluate", "--policy", str(policy), "--map", "baseline",
+         "--set", "observation=paper", "--episodes", "1", "--quiet"], capture_output=True, text=True, cwd=ROOT)
+    assert named.returncode == 2 and "expects observations of shape" in named.stderr  # a kind named is kept
 
 
 def _small_policy(folder: Path) -> Path:
