@@ -57,6 +57,8 @@ def main() -> int:
     parser.add_argument("--episodes", type=int, default=500)
     parser.add_argument("--buildings", type=int, default=200)
     parser.add_argument("--rows", default=",".join(ROWS))
+    parser.add_argument("--card", type=Path, default=None,
+                        help="a policy card (.json): write the table into it under 'evaluation_table'")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     policies = [p.partition("=")[::2] for p in args.policy]
@@ -83,7 +85,28 @@ def main() -> int:
             cells.append(f"{cell(metrics, 'evacuated_pct', 2)} / {100 * metrics['truncated']['mean']:.1f} / "
                          f"{cell(metrics, time_key)}")
         print(f"| {row} | " + " | ".join(cells) + " |")
+    if args.card is not None:
+        write_card_table(args.card, args.out, policies, rows, args)
     return 0
+
+
+def write_card_table(card: Path, out: Path, policies: list[tuple[str, str]], rows: list[str],
+                     args: argparse.Namespace) -> None:
+    """Put every measured row's metrics into ``card`` under ``evaluation_table`` (keeps the rest of the card)."""
+    data = json.loads(card.read_text())
+    table = {"objective": "evacuate", "mode": args.mode, "episodes": args.episodes, "seeds": [0, args.episodes],
+             "generated": {"buildings": args.buildings, "map_seeds": json.loads(HELD_OUT_MAP_SEEDS),
+                           "seeds": [0, args.buildings]},
+             "command": "python scripts/guide_table.py " + " ".join(sys.argv[1:]), "rows": {}}
+    for row in rows:
+        for label, spec in policies:
+            path = out / f"{label}__{row}.json"
+            if path.exists():
+                table["rows"].setdefault(row, {})[label] = {"policy": spec, **json.loads(path.read_text())}
+    data["evaluation_table"] = table
+    tmp = card.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(data, indent=1) + "\n")
+    tmp.replace(card)
 
 
 if __name__ == "__main__":

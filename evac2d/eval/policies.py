@@ -19,6 +19,7 @@ import json
 import warnings
 import zipfile
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
@@ -64,6 +65,7 @@ class SB3Policy:
         self.name = name
         self.deterministic = deterministic
         self.normalizer = normalizer
+        self._greedy = _greedy_network(model) if deterministic and normalizer is None else None
 
     def reset(self) -> None:
         """Nothing to reset: the policies are feed-forward."""
@@ -77,10 +79,48 @@ class SB3Policy:
                              "(--set observation=\"paper\" or \"continuous\")")
 
     def act(self, observation: np.ndarray, robot: int, engine: Any) -> int:
+        if self._greedy is not None:
+            import torch
+
+            with torch.no_grad():
+                scores = self._greedy(torch.as_tensor(np.asarray(observation), dtype=torch.float32).unsqueeze(0))
+            return int(scores.argmax(dim=1)[0])
         if self.normalizer is not None:
             observation = self.normalizer.normalize_obs(observation)
         action, _ = self.model.predict(observation, deterministic=self.deterministic)
         return int(action)
+
+
+def _greedy_network(model: Any) -> Callable[[Any], Any] | None:
+    """The network whose argmax is ``model.predict(obs, deterministic=True)``'s action, or None.
+
+    ``predict`` converts, checks and reshapes every observation before the
+    forward pass, which costs about four times the pass itself for evac2d's
+    small networks. For a DQN (Q-values) or an actor-critic policy (the
+    logits of a categorical distribution) over a ``Box`` observation that SB3
+    does not preprocess beyond a float conversion (no image), the greedy
+    action is the argmax of one network's output, so the evaluation runs
+    that network directly (``tests/eval`` checks it against ``predict``).
+    """
+    from gymnasium import spaces
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.preprocessing import is_image_space
+    from stable_baselines3.dqn.policies import DQNPolicy
+
+    policy = getattr(model, "policy", None)
+    space = getattr(model, "observation_space", None)
+    if not isinstance(getattr(model, "action_space", None), spaces.Discrete) or not isinstance(space, spaces.Box) \
+            or is_image_space(space):
+        return None
+    policy.set_training_mode(False)
+    if isinstance(policy, DQNPolicy):
+        return policy.q_net
+    if isinstance(policy, ActorCriticPolicy):
+        def logits(obs: Any) -> Any:
+            features = policy.extract_features(obs, policy.pi_features_extractor)
+            return policy.action_net(policy.mlp_extractor.forward_actor(features))
+        return logits
+    return None
 
 
 RLLIB_MODULE_ID = "shared_robot"

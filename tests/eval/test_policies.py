@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -79,3 +82,32 @@ def test_policy_observation_mismatch_is_a_clear_error():
     assert path is not None, "the shipped grid policy is missing from policies/"
     with pytest.raises(ValueError, match=r"expects observations of shape \(20, 20\), the scenario gives \(58,\)"):
         evaluate_summary(path, ScenarioConfig(observation="continuous"), mode="physics", episodes=1)
+
+
+@pytest.mark.parametrize("algorithm", ["PPO", "DQN", "A2C"])
+def test_greedy_network_gives_predicts_action(algorithm: str) -> None:
+    import stable_baselines3 as sb3
+    from gymnasium import spaces
+
+    from evac2d.eval.policies import SB3Policy
+
+    class Room(gym.Env):
+        observation_space = spaces.Box(0.0, 1.0, (7 * 5 * 5 + 8,), np.float32)
+        action_space = spaces.Discrete(9)
+
+    model = getattr(sb3, algorithm)("MlpPolicy", Room(), seed=3, device="cpu")
+    fast, slow = SB3Policy(model), SB3Policy(model)
+    slow._greedy = None  # the plain model.predict path
+    assert fast._greedy is not None
+    rng = np.random.default_rng(0)
+    for obs in rng.random((200, *Room.observation_space.shape), dtype=np.float32):
+        assert fast.act(obs, 0, None) == slow.act(obs, 0, None)
+
+
+def test_paper_policy_runs_its_network_directly_and_scores_the_same() -> None:
+    shipped = Path(__file__).resolve().parents[2] / "policies" / "paper_baseline_dqn.zip"
+    fast, slow = load_policy(shipped), load_policy(shipped)
+    slow._greedy = None
+    assert fast._greedy is not None
+    a, b = (evaluate_summary(p, "baseline", "grid", episodes=5, seed=0) for p in (fast, slow))
+    assert a == b
