@@ -14,7 +14,8 @@ The shepherd plans once per round (:meth:`ShepherdGuide._plan`):
    ones; followers who see an exit are shaken off, they walk slower than a
    robot), its *dependents* the needy ones among them.
 2. Claims: every round the needy humans nobody follows are dealt to the
-   robots, nearest pairs (walking distance) first, a robot keeping its own
+   robots, nearest pairs (walking distance, less :data:`FAR_WEIGHT` times the
+   human's walking distance out: the deep ones first) first, a robot keeping its own
    claim unless another is :data:`CLAIM_STICKINESS` cells nearer; a robot with
    a group takes only humans within :data:`COLLECT_RADIUS` that are not
    farther from the exit than itself. One claim per robot, one robot per human.
@@ -65,9 +66,15 @@ CLAIM_STICKINESS = 3.0
 """A robot keeps its claim unless another robot is this much nearer (walking distance, cells)."""
 APPROACH = 3.0
 """A fetching robot stops this close (cells) to its human when in sight, and waits for it to follow."""
-LEAD_MAX = {"grid": 3.2, "physics": 5.0}
+FAR_WEIGHT = {"grid": 1.5, "physics": 0.0}
+"""Per mode: a claim counts this much nearer per cell its human walks out (walking distance), so the robots
+fetch the humans deep inside first (the last one out sets the evacuation time) and collect the nearer ones on
+the way back. Physics keeps plain nearest pairs (not tuned there)."""
+LEAD_MAX = {"grid": 2.5, "physics": 5.0}
 """Per mode: a leading robot waits when its nearest follower would trail more than this (cells); physics
-followers brake as they near the robot (at (distance - gap) / 1.5 s), so they keep up only from farther."""
+followers brake as they near the robot (at (distance - gap) / 1.5 s), so they keep up only from farther.
+Grid: a follower at most a diagonal-and-a-step (sqrt 5) behind; humans move at random a quarter of the time,
+and a robot pulling ahead only spreads its group out in the passages."""
 TRAIL_COST = 2.0
 """Score per cell the nearest follower would trail beyond :data:`LEAD_MAX` (the others queue behind it)."""
 LOST_COST = 20.0
@@ -223,8 +230,9 @@ class ShepherdGuide:
         for h in range(n_h):
             if needy[h] and s.guide[h] < 0:
                 to_human = world.field(connectivity, (s.human_cell[h],))
-                pairs += [(to_human[s.robot_cell[i]] - (CLAIM_STICKINESS if previous.get(i) == h else 0.0), i, h)
-                          for i in robots if may_claim(i, h)]
+                far = FAR_WEIGHT[connectivity] * out[s.human_cell[h]] if out[s.human_cell[h]] < math.inf else 0.0
+                pairs += [(to_human[s.robot_cell[i]] - far - (CLAIM_STICKINESS if previous.get(i) == h else 0.0),
+                           i, h) for i in robots if may_claim(i, h)]
         covered: set[int] = set()  # needy humans near a claimed one: its robot collects them on the way
         while pairs:
             _, i, h = min((cost + (COVER_COST if h in covered else 0.0), i, h) for cost, i, h in pairs)
