@@ -12,6 +12,7 @@ from evac2d.config import ScenarioConfig
 from evac2d.engines.base import EMPTY, EXIT, STAY
 from evac2d.engines.grid import GridEngine
 from evac2d.engines.physics import PhysicsEngine
+from evac2d.eval import guides as guides_module
 from evac2d.eval.guide_world import GuideMap, Scene
 from evac2d.eval.guides import ScriptedGuide, ShepherdGuide, Task
 from evac2d.eval.metrics import episode_metrics
@@ -246,3 +247,18 @@ def test_robots_fetch_from_different_clusters():
     guide._plan(SimpleNamespace(mode="grid", config=room_config(n_humans=3)), world, scene)
     assert guide.claims[0] in (0, 1) and guide.claims[1] == 2, guide.claims
     assert {guide.tasks[0].mode, guide.tasks[1].mode} == {"fetch"}
+
+
+def test_a_robot_fetches_the_human_deep_inside_first(monkeypatch):
+    # the robot above the passage: one needy human just below it, one at the far end of the lower room;
+    # it fetches the far one first (the near one is on its way back), plain nearest pairs would take the near one
+    world_map = make_map(WIDE)
+    engine = SimpleNamespace(mode="grid", config=room_config(n_humans=2))
+    for weight, claimed in ((None, 1), (0.0, 0)):
+        if weight is not None:
+            monkeypatch.setitem(guides_module.FAR_WEIGHT, "grid", weight)
+        guide = ShepherdGuide()
+        world = guide.guide_map(world_map)
+        scene = hand_scene(world, [(2, 9)], [(4, 9), (6, 16)], follows=[-1, -1])
+        guide._plan(engine, world, scene)
+        assert guide.claims == {0: claimed}, (weight, guide.claims)
