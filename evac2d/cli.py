@@ -339,13 +339,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     base = ScenarioConfig()
     print(f"evac2d demo: the baseline scenario ({base.n_robots} robots, {base.n_humans} humans, "
           f"max_cycles {base.max_cycles}), grid mode, {args.episodes} episodes from seed {args.seed}")
-    titles, summaries, last = [], [], None
+    titles, summaries, filmed = [], [], None
     for title, spec, changes in demo_policies():
         config = dataclasses.replace(base, **changes)
         policy = _checked_policy(spec, config, ["grid"])
         titles.append(title)
         summaries.append(evaluate_summary(policy, config, "grid", args.episodes, args.seed, progress=True))
-        last = (config, policy)
+        if filmed is None and changes.get("objective") == "evacuate":
+            filmed = (config, policy)  # the video: the first evacuation guide, the trained one when shipped
     width = max(len(t) for t in titles) + 2
     print(f"{'metric':<18}" + "".join(f"{t:>{width}}" for t in titles))
     for name in DEMO_METRICS:
@@ -355,10 +356,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             cells.append("-" if s["n"] == 0 else f"{s['mean']:.2f} +-{0.0 if s['n'] < 2 else s['ci95']:.2f}")
         print(f"{name:<18}" + "".join(f"{c:>{width}}" for c in cells))
     print("(mean +- 95 % CI half-width; evac_* only over episodes where everybody got out)")
-    if not args.no_video and last is not None:
+    if not args.no_video and filmed is not None:
         from evac2d.viz.recording import render_episode_video
 
-        config, policy = last
+        config, policy = filmed
         path, metrics, n_frames = render_episode_video(config, args.video, policy=policy, seed=args.seed,
                                                        compare=True)
         out = ", ".join(f"{mode} {m.evacuated_pct:.0f} % out" for mode, m in metrics.items())

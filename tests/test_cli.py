@@ -98,3 +98,5 @@ def test_the_demo_puts_the_paper_dqn_beside_the_evacuation_guides(capsys, tmp_pa
     row = next(line for line in out.splitlines() if line.startswith("evacuated_pct"))
     assert row.split()[-2] == "100.00"  # the shepherd gets everybody out of the baseline room in both episodes
     assert video.is_file() and "grid beside physics" in out
+    if "trained guide, evacuate" in out:  # the shipped evacuation policy is the one filmed
+        assert "evacuate_grid, grid beside physics" in out
