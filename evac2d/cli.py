@@ -150,28 +150,48 @@ def _checked_policy(spec: str, config: ScenarioConfig, modes: list[str]):  # typ
     from evac2d.eval.policies import load_policy
 
     policy = load_policy(spec)
+    _one_torch_thread()
     _check_policy_fits(policy, config, modes)
     return policy
 
 
+def _one_torch_thread() -> None:
+    """Learned policies act on one observation at a time: one torch thread is faster for that than several.
+
+    Torch's default (a thread per core) makes every small forward pass wait on
+    the other threads, and two evaluations side by side on this 2-core
+    machine then spend most of their time in that contention (1.3 ms per
+    linear layer measured, against 0.1 ms with one thread).
+    """
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
+
+
 def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
                          args: argparse.Namespace) -> tuple[Any, ScenarioConfig]:
-    """Load a policy, give the scenario the ``local`` observation if the policy was trained on it, and check.
+    """Load a policy, give the scenario the observation kind the policy was trained on, and check.
 
-    A learned policy whose observations are ``local`` vectors of the
-    scenario's window runs with ``observation = "local"`` unless
-    ``--set observation=...`` names a kind; every other policy runs with the
-    scenario as given.
+    Unless ``--set observation=...`` names a kind, a learned policy whose
+    observations are ``local`` vectors of the scenario's window runs with
+    ``observation = "local"``, and one trained on the ``paper_ego`` grid
+    (values up to :data:`~evac2d.envs.observations.EGO`) with
+    ``"paper_ego"``; every other policy runs with the scenario as given.
     """
-    from evac2d.envs.observations import local_size
+    from evac2d.envs.observations import EGO, local_size
     from evac2d.eval.policies import load_policy
 
     policy = load_policy(spec)
+    _one_torch_thread()
     space = getattr(getattr(policy, "model", None), "observation_space", None)
     named = any(item.partition("=")[0].strip() == "observation" for item in (getattr(args, "set", None) or []))
-    if (space is not None and not named and config.observation != "local"
-            and tuple(space.shape) == (local_size(config.window),)):
-        config = ScenarioConfig.from_dict({"observation": "local"}, base=config)
+    kind = None
+    if space is not None and not named and len(space.shape) == 1 and space.shape[0] == local_size(config.window):
+        kind = "local"
+    elif space is not None and not named and len(space.shape) == 2 and float(space.high.max()) == EGO:
+        kind = "paper_ego"
+    if kind is not None and config.observation != kind:
+        config = ScenarioConfig.from_dict({"observation": kind}, base=config)
     _check_policy_fits(policy, config, modes)
     return policy, config
 
