@@ -57,6 +57,7 @@ def main() -> int:
     parser.add_argument("--episodes", type=int, default=500)
     parser.add_argument("--buildings", type=int, default=200)
     parser.add_argument("--rows", default=",".join(ROWS))
+    parser.add_argument("--no-run", action="store_true", help="only print (and write) the rows measured so far")
     parser.add_argument("--card", type=Path, default=None,
                         help="a policy card (.json): write the table into it under 'evaluation_table'")
     args = parser.parse_args()
@@ -66,7 +67,7 @@ def main() -> int:
     for row in rows:
         for label, spec in policies:
             path = args.out / f"{label}__{row}.json"
-            if path.exists() or (row == "generated" and Path(spec).stem in PAPER_ONLY):
+            if args.no_run or path.exists() or (row == "generated" and Path(spec).stem in PAPER_ONLY):
                 continue
             print(f"{label} on {row} ({args.mode})", flush=True)
             subprocess.run(row_command(spec, args.mode, row, args.episodes, args.buildings, path), check=True)
