@@ -98,7 +98,9 @@ def write_card_table(card: Path, out: Path, policies: list[tuple[str, str]], row
     table = {"objective": "evacuate", "mode": args.mode, "episodes": args.episodes, "seeds": [0, args.episodes],
              "generated": {"buildings": args.buildings, "map_seeds": json.loads(HELD_OUT_MAP_SEEDS),
                            "seeds": [0, args.buildings]},
-             "command": "python scripts/guide_table.py " + " ".join(sys.argv[1:]), "rows": {}}
+             "command": f"python scripts/guide_table.py --mode {args.mode} --out DIR --episodes {args.episodes} "
+                        f"--buildings {args.buildings} " + " ".join(f"--policy {label}={spec}" for label, spec in policies),
+             "rows": {}}
     for row in rows:
         for label, spec in policies:
             path = out / f"{label}__{row}.json"
