@@ -72,7 +72,7 @@ def main() -> int:
             print(f"{label} on {row} ({args.mode})", flush=True)
             subprocess.run(row_command(spec, args.mode, row, args.episodes, args.buildings, path), check=True)
     time_key, time_name = ("evac_rounds", "rounds") if args.mode == "grid" else ("evac_time_s", "s")
-    print(f"| scenario | " + " | ".join(f"{label}: evacuated % / truncated % / last out ({time_name})"
+    print("| scenario | " + " | ".join(f"{label}: evacuated % / truncated % / last out ({time_name})"
                                        for label, _ in policies) + " |")
     print("|---|" + "---|" * len(policies))
     for row in rows:
@@ -99,7 +99,8 @@ def write_card_table(card: Path, out: Path, policies: list[tuple[str, str]], row
              "generated": {"buildings": args.buildings, "map_seeds": json.loads(HELD_OUT_MAP_SEEDS),
                            "seeds": [0, args.buildings]},
              "command": f"python scripts/guide_table.py --mode {args.mode} --out DIR --episodes {args.episodes} "
-                        f"--buildings {args.buildings} " + " ".join(f"--policy {label}={spec}" for label, spec in policies),
+                        f"--buildings {args.buildings} "
+                        + " ".join(f"--policy {label}={spec}" for label, spec in policies),
              "rows": {}}
     for row in rows:
         for label, spec in policies:

@@ -47,9 +47,9 @@ window // 2)``), planes in this order:
      (:func:`evac2d.geometry.exit_view`: the humans a guide must fetch), over
      twice the scale of ``exit_distance`` (two floor cells are at most that
      far apart through one exit), clipped to 1; 1 everywhere when nobody is
-     needy, on walls, on cells that reach no needy human and outside the map. The field covers the whole
-     building, so its slope in the window points the way to needy humans far
-     outside it, around walls.
+     needy, on walls, on cells that reach no needy human and outside the map.
+     The field covers the whole building, so its slope in the window points
+     the way to needy humans far outside it, around walls.
   6. ``follower``: 1 where a human following the observer lies (the robot
      each human chose at the engine's last human update,
      :attr:`~evac2d.engines.base.Engine.human_follows`).

@@ -18,8 +18,8 @@ from __future__ import annotations
 import json
 import warnings
 import zipfile
-from pathlib import Path
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
