@@ -359,6 +359,7 @@ def exit_distance_field(grid_map: GridMap) -> np.ndarray:
 
 
 def _floor_graph_cached(walls_bytes: bytes, shape: tuple[int, int]) -> csr_matrix:
+    """The floor's neighbour graph: an edge of length 1 between floor cells one of the 8 moves apart."""
     walls = np.frombuffer(walls_bytes, dtype=bool).reshape(shape)
     rows, cols = shape
     floor = ~walls

@@ -187,3 +187,28 @@ def test_world_exit_raster_within_vision_equals_the_full_raster():
     in_range = (distance.T <= 2.5).reshape(full.exit_los.shape)
     np.testing.assert_array_equal(near.exit_los, full.exit_los & in_range)
     assert near.exit_los.sum() < full.exit_los.sum()
+
+
+@pytest.mark.parametrize("name", ["baseline", "layout_1", "layout_3", "layout_5"])
+def test_move_distance_field_from_the_exits_is_the_exit_distance_field(name: str) -> None:
+    from evac2d.geometry import move_distance_field
+    from evac2d.maps import load_map
+
+    grid_map = load_map(name)
+    cols = grid_map.shape[1]
+    field = move_distance_field(grid_map.walls, np.array([r * cols + c for r, c in grid_map.exit_cells]))
+    assert np.array_equal(np.where(np.isinf(field), -1, field).astype(np.int64), exit_distance_field(grid_map))
+
+
+def test_move_distance_field_goes_round_walls_and_marks_unreachable_cells() -> None:
+    from evac2d.geometry import move_distance_field
+
+    walls = np.array([[0, 1, 0],
+                      [0, 1, 0],
+                      [0, 0, 0],
+                      [1, 1, 1],
+                      [0, 0, 0]], dtype=bool)
+    field = move_distance_field(walls, np.array([0]))          # from the top-left cell
+    assert field[0, 2] == 4                                    # (1, 0), (2, 1) under the wall, (1, 2), (0, 2)
+    assert np.isinf(field[4]).all() and np.isinf(field[walls]).all()
+    assert np.isinf(move_distance_field(walls, np.array([], dtype=np.int64))).all()
