@@ -147,11 +147,17 @@ def _check_outputs(*paths: str | None) -> None:
 
 def _checked_policy(spec: str, config: ScenarioConfig, modes: list[str]):  # type: ignore[no-untyped-def]
     """Load a policy and check it against the observation space of every mode, before any episode runs."""
+    policy = _load_policy(spec)
+    _check_policy_fits(policy, config, modes)
+    return policy
+
+
+def _load_policy(spec: str):  # type: ignore[no-untyped-def]
+    """:func:`evac2d.eval.policies.load_policy`, then one torch thread for it (:func:`_one_torch_thread`)."""
     from evac2d.eval.policies import load_policy
 
     policy = load_policy(spec)
     _one_torch_thread()
-    _check_policy_fits(policy, config, modes)
     return policy
 
 
@@ -179,17 +185,16 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
     ``"paper_ego"``; every other policy runs with the scenario as given.
     """
     from evac2d.envs.observations import EGO, local_size
-    from evac2d.eval.policies import load_policy
 
-    policy = load_policy(spec)
-    _one_torch_thread()
+    policy = _load_policy(spec)
     space = getattr(getattr(policy, "model", None), "observation_space", None)
     named = any(item.partition("=")[0].strip() == "observation" for item in (getattr(args, "set", None) or []))
     kind = None
-    if space is not None and not named and len(space.shape) == 1 and space.shape[0] == local_size(config.window):
-        kind = "local"
-    elif space is not None and not named and len(space.shape) == 2 and float(space.high.max()) == EGO:
-        kind = "paper_ego"
+    if space is not None and not named:
+        if tuple(space.shape) == (local_size(config.window),):
+            kind = "local"
+        elif len(space.shape) == 2 and float(space.high.max()) == EGO:
+            kind = "paper_ego"
     if kind is not None and config.observation != kind:
         config = ScenarioConfig.from_dict({"observation": kind}, base=config)
     _check_policy_fits(policy, config, modes)

@@ -25,3 +25,20 @@ class PolicyError(InputError):
 
 class OutputPathError(InputError):
     """An output path that cannot be written: its folder is a file, it is a folder, or the folder refuses files."""
+
+
+def first_line(error: BaseException, with_type: bool = False) -> str:
+    """The first line of a library's error message, for a one-line error of ours.
+
+    Args:
+        error: The library's exception.
+        with_type: Prefix the exception's class name (``"KeyError: 'x'"``).
+
+    Returns:
+        The first non-empty line (the class name when the message is empty).
+    """
+    lines = str(error).strip().splitlines()
+    text = lines[0] if lines else ""
+    if with_type:
+        return f"{type(error).__name__}: {text}".rstrip(": ")
+    return text or type(error).__name__

@@ -267,7 +267,7 @@ def read_scene(engine: Any, world: GuideMap) -> Scene:
     Grid: positions, followed robots and exit sight from the engine's humans and
     tables. Physics: positions from the bodies (``engine.robot_xy``,
     ``engine.human_xy``), followed robots from the last decision step
-    (``engine._decisions``), exit sight by the follower's own rule (the door
+    (``engine.human_follows``), exit sight by the follower's own rule (the door
     lines in sight from the human's cell, within vision).
     """
     if engine.mode == "grid":
@@ -289,8 +289,7 @@ def read_scene(engine: Any, world: GuideMap) -> Scene:
 
     human_cell = cells(human_xy)
     inside = engine.human_inside.tolist()
-    decisions = engine._decisions
-    follows = decisions.robot.tolist() if decisions is not None else [-1] * len(inside)
+    follows = engine.human_follows.tolist()
     geometry = engine.geometry
     sees_exit, exit_distance = [False] * len(inside), [math.inf] * len(inside)
     if len(human_xy) and len(geometry.door_lines):

@@ -25,7 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from evac2d.engines.base import N_ACTIONS
-from evac2d.errors import PolicyError
+from evac2d.errors import PolicyError, first_line
 from evac2d.eval.guides import ScriptedGuide, ShepherdGuide
 
 __all__ = ["GUIDE_NAMES", "SHEPHERD_NAMES", "Policy", "RLlibPolicy", "SB3Policy", "ScriptedGuide", "ShepherdGuide",
@@ -124,7 +124,7 @@ def _greedy_network(model: Any) -> Callable[[Any], Any] | None:
 
 
 RLLIB_MODULE_ID = "shared_robot"
-"""The module id of evac2d's RLlib runs (``evac2d.training.rllib_backend.SHARED_POLICY``)."""
+"""The module id of evac2d's RLlib runs: the one shared policy (``evac2d.training.rllib_backend.SHARED_POLICY``)."""
 
 
 class RLlibPolicy:
@@ -165,8 +165,9 @@ class RLlibPolicy:
                 warnings.simplefilter("ignore")
                 module = RLModule.from_checkpoint(str(module_dir.resolve()))
         except Exception as error:  # a damaged or foreign checkpoint: RLlib and torch raise anything
-            raise PolicyError(f"{module_dir}: cannot load it as an RLlib RLModule ({_first_line(error)}); valid: "
-                              "a folder written by evac2d train with backend = \"rllib\"") from error
+            raise PolicyError(f"{module_dir}: cannot load it as an RLlib RLModule "
+                              f"({first_line(error, with_type=True)}); valid: a folder written by evac2d train "
+                              "with backend = \"rllib\"") from error
         module.eval()
         _check_model_spaces(module, module_dir)
         return cls(module, name=name or _rllib_name(path))
@@ -312,16 +313,12 @@ def load_policy(spec: str | Path) -> Policy:
         try:
             model = cls.load(str(path), **kwargs)
         except Exception as error:  # a damaged or foreign file: SB3 and torch raise anything
-            raise PolicyError(f"{path}: cannot load it as an SB3 {algorithm} model ({_first_line(error)}); valid: "
-                              "a .zip written by model.save() or evac2d train") from error
+            raise PolicyError(f"{path}: cannot load it as an SB3 {algorithm} model "
+                              f"({first_line(error, with_type=True)}); valid: a .zip written by model.save() "
+                              "or evac2d train") from error
     _check_model_spaces(model, path)
     normalizer = _load_normalizer(path)
     return SB3Policy(model, name=path.stem, normalizer=normalizer)
-
-
-def _first_line(error: BaseException) -> str:
-    lines = str(error).strip().splitlines()
-    return f"{type(error).__name__}: {lines[0] if lines else ''}".rstrip(": ")
 
 
 def _check_model_spaces(model: Any, path: Path) -> None:
@@ -379,7 +376,8 @@ def _load_normalizer(path: Path) -> Any:
             normalizer = pickle.load(handle)
     except Exception as error:  # unpickling a foreign file raises anything
         raise PolicyError(f"{stats}: cannot load the observation statistics saved with {path.name} "
-                          f"({_first_line(error)}); valid: the file VecNormalize.save() wrote, or none") from error
+                          f"({first_line(error, with_type=True)}); valid: the file VecNormalize.save() wrote, "
+                          "or none") from error
     if not hasattr(normalizer, "normalize_obs"):
         raise PolicyError(f"{stats}: holds a {type(normalizer).__name__}, not VecNormalize statistics; valid: the "
                           "file VecNormalize.save() wrote, or none")

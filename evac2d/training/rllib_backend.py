@@ -53,6 +53,8 @@ from typing import Any
 
 from evac2d.atomic import atomic_output
 from evac2d.config import ConfigError
+from evac2d.errors import first_line
+from evac2d.eval.policies import RLLIB_MODULE_ID
 from evac2d.training.card import final_evaluation, git_state, json_safe, library_versions
 from evac2d.training.recipe import TrainingRecipe
 from evac2d.training.rllib_settings import MODEL_KEYS
@@ -65,7 +67,7 @@ from evac2d.training.runs import (
     write_manifest,
 )
 
-SHARED_POLICY = "shared_robot"
+SHARED_POLICY = RLLIB_MODULE_ID
 """The module id every robot's agent id maps to."""
 RLLIB_MANIFEST_KEYS = ("backend", "algorithm", "mode")
 """Recipe keys a resumed RLlib run must keep (``run.json``)."""
@@ -181,16 +183,11 @@ def build_config(recipe: TrainingRecipe) -> Any:
                 .learners(num_learners=0)
                 .debugging(seed=recipe.seed, log_level="ERROR"))
     except (ValueError, TypeError) as error:
-        raise ConfigError(f"{_where(recipe)}RLlib refused the recipe: {_first_line(error)}") from None
+        raise ConfigError(f"{_where(recipe)}RLlib refused the recipe: {first_line(error)}") from None
 
 
 def _where(recipe: TrainingRecipe) -> str:
     return f"{recipe.source}: " if recipe.source else ""
-
-
-def _first_line(error: BaseException) -> str:
-    lines = str(error).strip().splitlines()
-    return lines[0] if lines else type(error).__name__
 
 
 def latest_rllib_checkpoint(folder: Path) -> tuple[Path, int] | None:
@@ -324,7 +321,7 @@ def _build(config: Any, recipe: TrainingRecipe) -> Any:
     except ConfigError:
         raise
     except (ValueError, TypeError) as error:  # RLlib's own checks of the config
-        raise ConfigError(f"{_where(recipe)}RLlib refused the recipe: {_first_line(error)}") from None
+        raise ConfigError(f"{_where(recipe)}RLlib refused the recipe: {first_line(error)}") from None
 
 
 def _check_backend(paths: RunPaths, where: str) -> None:
