@@ -1,7 +1,8 @@
 """Map format, loader, validation and built-in lookup.
 
 A map is a plain-text file: a header of ``key: value`` lines, one blank line,
-then the grid, one character per cell, row 0 at the top::
+then the grid, one character per cell, row 0 at the top (the header may be
+left out: a file that starts with a grid row is all grid)::
 
     name: baseline
     description: The paper's 20 x 20 room with one door in the top wall.
@@ -64,6 +65,8 @@ EXIT_CHAR = "E"
 ROBOT_SPAWN_CHAR = "R"
 HUMAN_SPAWN_CHAR = "H"
 MAP_CHARS = {WALL_CHAR, FLOOR_CHAR, EXIT_CHAR, ROBOT_SPAWN_CHAR, HUMAN_SPAWN_CHAR}
+CELL_CHARS_TEXT = "'#' wall, '.' floor, 'E' exit, 'R' robot spawn, 'H' human spawn"
+"""The cell characters and their meaning, for error messages."""
 HEADER_KEYS = ("name", "description", "cell_size")
 DEFAULT_CELL_SIZE_M = 0.5
 CELL_SIZE_RANGE_M = (0.2, 5.0)
@@ -306,9 +309,7 @@ def parse_map(text: str, source: str = "<memory>") -> GridMap:
                            f"ragged row: {len(row)} cells, the first row has {width}")
         for c, ch in enumerate(row):
             if ch not in MAP_CHARS:
-                raise MapError(source, grid_line + r, c + 1,
-                               f"unknown cell character {ch!r}; valid: "
-                               "'#' wall, '.' floor, 'E' exit, 'R' robot spawn, 'H' human spawn")
+                raise MapError(source, grid_line + r, c + 1, f"unknown cell character {ch!r}; valid: {CELL_CHARS_TEXT}")
     height = len(rows_text)
     if height < 3 or width < 3:
         raise MapError(source, grid_line, None, f"the grid is {height} x {width}; it needs at least 3 x 3")
@@ -337,15 +338,33 @@ def parse_map(text: str, source: str = "<memory>") -> GridMap:
 
 
 def _parse_header(lines: list[str], source: str) -> tuple[dict[str, str], dict[str, int], int]:
-    """The header's values, the line of each key, and the index of the first line after it."""
+    """The header's values, the line of each key, and the index of the first line after it.
+
+    A file whose first non-blank line is made of cell characters only has no
+    header (every key takes its default). A grid row met inside a header (no
+    blank line after it) is an error naming that line.
+    """
     header: dict[str, str] = {}
     header_lines: dict[str, int] = {}
+    index = 0
+    while index < len(lines) and not lines[index].strip():
+        index += 1
+    if index < len(lines) and set(lines[index].strip()) <= MAP_CHARS:
+        return header, header_lines, 0  # no header: the grid comes first
     index = 0
     while index < len(lines) and lines[index].strip():
         line = lines[index]
         key, sep, value = line.partition(":")
         key = key.strip()
-        if not sep or set(line.strip()) <= MAP_CHARS:
+        if set(line.strip()) <= MAP_CHARS:
+            raise MapError(source, index + 1, 1, "a grid row right after the header: put one blank line "
+                                                 "between the header and the grid")
+        if not sep:
+            bad = [(c, ch) for c, ch in enumerate(line) if ch not in MAP_CHARS and not ch.isspace()]
+            if index == 0 and len(bad) <= len(line.strip()) // 2:  # a grid row with a stray character
+                c, ch = bad[0]
+                raise MapError(source, index + 1, c + 1,
+                               f"unknown cell character {ch!r}; valid: {CELL_CHARS_TEXT}")
             raise MapError(source, index + 1, 1,
                            "expected a 'key: value' header line, then a blank line, then the grid")
         if key not in HEADER_KEYS:

@@ -88,6 +88,31 @@ def test_unknown_header_key_and_bad_cell_size():
         parse_map(text(GOOD, "name: t\ncell_size: big\n"), source="bad.map")
 
 
+def test_a_file_that_starts_with_a_grid_row_has_no_header(tmp_path):
+    path = tmp_path / "office.map"
+    path.write_text("\n".join(GOOD) + "\n")
+    grid_map = load_map(str(path))
+    assert grid_map.name == "office" and grid_map.cell_size_m == 0.5 and grid_map.description == ""
+    assert grid_map.shape == (4, 5) and grid_map.exit_groups == (((0, 1), (0, 2)),)
+    assert parse_map("\n\n" + "\n".join(GOOD)).shape == (4, 5)  # blank lines before the grid
+
+
+def test_headerless_grid_errors_name_the_grid_line():
+    with pytest.raises(MapError, match=r"bad.map:3:3: unknown cell character 'X'"):
+        parse_map("\n" + "\n".join(["#EE##", "#.X.#", "#...#", "#####"]), source="bad.map")
+    with pytest.raises(MapError, match=r"bad.map:1:4: unknown cell character 'X'"):
+        parse_map("\n".join(["#EEX#", "#...#", "#...#", "#####"]), source="bad.map")
+    with pytest.raises(MapError, match=r"bad.map:2:5: ragged row: 4 cells, the first row has 5"):
+        parse_map("\n".join(["#EE##", "#..#", "#####"]), source="bad.map")
+
+
+def test_grid_row_right_after_the_header_asks_for_the_blank_line():
+    with pytest.raises(MapError, match=r"bad.map:2:1: a grid row right after the header: put one blank line"):
+        parse_map("name: t\n" + "\n".join(GOOD), source="bad.map")
+    with pytest.raises(MapError, match=r"bad.map:1:1: expected a 'key: value' header line"):
+        parse_map("a room\n\n" + "\n".join(GOOD), source="bad.map")
+
+
 def test_capacity_error_names_file():
     grid_map = parse_map(text(GOOD), source="small.map")
     check_capacity(grid_map, 2, 4)
