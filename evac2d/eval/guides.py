@@ -18,17 +18,22 @@ The shepherd plans once per round (:meth:`ShepherdGuide._plan`):
    human's walking distance out: the deep ones first) first, a robot keeping its own
    claim unless another is :data:`CLAIM_STICKINESS` cells nearer; a robot with
    a group takes only humans within :data:`COLLECT_RADIUS` that are not
-   farther from the exit than itself. One claim per robot, one robot per human.
+   farther from the exit than itself, except that in the grid a robot keeps the
+   claim it was fetching when humans join it on the way
+   (:data:`KEEP_FETCHING`). One claim per robot, one robot per human.
 3. Tasks: ``fetch`` the claimed human (walk toward it; within :data:`APPROACH`
-   cells and in sight, wait for it to follow), ``lead`` the group to a free
+   cells and in sight, wait for it to follow; in the grid it does not wait
+   for followers falling out of sight, :data:`FETCH_WAITS`), ``lead`` the
+   group to a free
    spot beside a door (:mod:`evac2d.eval.guide_world`; a follower who sees the
    door from there prefers it to the robot and walks out), ``park`` on a free
    spot when there is nothing to do (a beacon for anyone who sees it; the grid
    robot in the doorway would block it, the spots are beside it), ``leave``
-   (step onto an exit) only when nobody inside is needy and the robot has no
-   spot (grid, ``evacuate``), or at once (physics, where a body near the door
-   is in the way, and the ``paper`` objective, whose episode ends when the
-   robots are out). A robot standing on the next cells of a robot with
+   (step onto an exit) when nobody inside is needy and the robot has no spot
+   (grid, ``evacuate``), when it is idle beyond the first :data:`IDLE_ROBOTS`
+   (grid, even while somebody is needy), or at once (physics, where a body
+   near the door is in the way, and the ``paper`` objective, whose episode
+   ends when the robots are out). A robot standing on the next cells of a robot with
    priority (leading before fetching before the rest) steps off its path
    (``yield``).
 
@@ -75,6 +80,19 @@ LEAD_MAX = {"grid": 2.5, "physics": 5.0}
 followers brake as they near the robot (at (distance - gap) / 1.5 s), so they keep up only from farther.
 Grid: a follower at most a diagonal-and-a-step (sqrt 5) behind; humans move at random a quarter of the time,
 and a robot pulling ahead only spreads its group out in the passages."""
+KEEP_FETCHING = {"grid": True, "physics": False}
+"""Per mode: a fetching robot that humans join on its way keeps its claim (without it, a robot with a group claims
+only humans near it and not deeper inside, so it turns back with whoever it met and the deep human waits for the
+next trip). Grid: the deep humans set the evacuation time (layout_3's lower room); physics unchanged (not tuned)."""
+FETCH_WAITS = {"grid": False, "physics": True}
+"""Per mode: whether a fetching robot waits for followers who would lose sight of it (:data:`LOST_COST`). Grid:
+it goes on; a human who sees no robot and no exit stays where it is (but for its random moves), and the robot
+collects it on the way back. Waiting at a passage (layout_3) held a robot and its group there for good."""
+IDLE_ROBOTS: dict[str, int | None] = {"grid": 1, "physics": None}
+"""Per mode: at most this many robots with nothing to do park (the lowest indices); the others leave (None: all
+park). Grid: a parked robot is one more body and beacon in the way of the groups the others lead, and one
+robot waiting beside the door is beacon enough; physics robots with nothing to do leave anyway unless somebody
+is needy (not tuned)."""
 TRAIL_COST = 2.0
 """Score per cell the nearest follower would trail beyond :data:`LEAD_MAX` (the others queue behind it)."""
 LOST_COST = 20.0
@@ -218,14 +236,16 @@ class ShepherdGuide:
         group = {i: [h for h in range(n_h) if s.human_inside[h] and s.guide[h] == i
                      and (needy[h] or connectivity == "grid")] for i in robots}
         out = world.field(connectivity, world.exit_cells, lanes=False)
+        previous, self.claims = self.claims, {}
 
         def may_claim(i: int, h: int) -> bool:
             d = world.field(connectivity, (s.human_cell[h],))[s.robot_cell[i]]
             if d == math.inf or not group[i]:
                 return d < math.inf
+            if KEEP_FETCHING[connectivity] and previous.get(i) == h and self._fetched_last(i):
+                return True  # humans joined it on the way: it goes on to the one it was fetching
             return d <= COLLECT_RADIUS and out[s.human_cell[h]] <= out[s.robot_cell[i]] + 1.0
 
-        previous, self.claims = self.claims, {}
         pairs = []
         for h in range(n_h):
             if needy[h] and s.guide[h] < 0:
@@ -253,6 +273,10 @@ class ShepherdGuide:
                 tasks[i] = Task("leave", world.exit_cells)
             else:
                 tasks[i] = Task("park")
+        idle_max = IDLE_ROBOTS[connectivity]
+        if idle_max is not None:
+            for i in [i for i in robots if tasks[i].mode == "park"][idle_max:]:
+                tasks[i] = Task("leave", world.exit_cells)
         taken: set[int] = set()
         for i in sorted((i for i in robots if not tasks[i].targets), key=lambda i: (tasks[i].mode != "lead", i)):
             leading = tasks[i].mode == "lead"
@@ -274,6 +298,11 @@ class ShepherdGuide:
             self._stall[i] = 0 if moved or tasks[i].mode != "lead" else self._stall.get(i, 0) + 1
             self._last_cell[i] = s.robot_cell[i]
         self.tasks = tasks
+
+    def _fetched_last(self, i: int) -> bool:
+        """True if robot ``i`` was fetching last round (its claim then is in ``self.claims`` until the new one)."""
+        task = self.tasks.get(i)
+        return task is not None and task.mode == "fetch"
 
     def _assign_guides(self, world: GuideMap, vision: float, s: Scene) -> None:
         """Fill ``s.guide``: the robot each human belongs to, kept from round to round.
@@ -368,7 +397,8 @@ class ShepherdGuide:
         to its goal (weighted :data:`ROBOT_WEIGHT` when leading) plus, for each
         follower, the outcome of its next move toward the robot as the paper's
         rule makes it (:meth:`_predict`): nothing if it will prefer an exit
-        this round, :data:`LOST_COST` if it loses sight of the robot (plus its
+        this round, :data:`LOST_COST` if it loses sight of the robot (not for a
+        fetching robot unless :data:`FETCH_WAITS`; plus its
         walking distance out when leading), when leading its walking distance
         out after the move (halved where it will then prefer an exit), and
         :data:`TRAIL_COST` per cell the nearest follower trails beyond
@@ -396,7 +426,8 @@ class ShepherdGuide:
         out = world.field(connectivity, world.exit_cells, lanes=False)
         leading = task.mode == "lead"
         weight = ROBOT_WEIGHT if leading else 1.0
-        lost_cost = LOST_COST if self._stall.get(i, 0) < STALL_LIMIT else 0.0
+        waits = task.mode != "fetch" or FETCH_WAITS[connectivity]
+        lost_cost = LOST_COST if waits and self._stall.get(i, 0) < STALL_LIMIT else 0.0
         lead_max = LEAD_MAX[connectivity]
         best, best_score = (STAY, p), math.inf
         for k, q in [(STAY, p)] + [(k, q) for k, q, _ in moves if codes[q] == EMPTY]:

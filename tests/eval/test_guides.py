@@ -17,7 +17,7 @@ from evac2d.eval.guide_world import GuideMap, Scene
 from evac2d.eval.guides import ScriptedGuide, ShepherdGuide, Task
 from evac2d.eval.metrics import episode_metrics
 from evac2d.eval.policies import load_policy
-from evac2d.maps import load_map
+from evac2d.maps import HUMAN, ROBOT, WALL, load_map
 from tests.conftest import make_map
 
 # A room split by a wall with a two-cell passage: nobody below the wall sees the door.
@@ -262,3 +262,64 @@ def test_a_robot_fetches_the_human_deep_inside_first(monkeypatch):
         scene = hand_scene(world, [(2, 9)], [(4, 9), (6, 16)], follows=[-1, -1])
         guide._plan(engine, world, scene)
         assert guide.claims == {0: claimed}, (weight, guide.claims)
+
+
+def test_a_fetching_robot_that_humans_join_on_the_way_keeps_its_claim(monkeypatch):
+    # robot 0 went below the passage to fetch human 1 at the far end of the lower room; human 0 joined it on the
+    # way. In the grid it goes on to human 1 (KEEP_FETCHING); otherwise a robot with a group claims only humans
+    # near it and not deeper inside, so it would turn back with human 0 and leave human 1 for another trip
+    world_map = make_map(WIDE)
+    engine = SimpleNamespace(mode="grid", config=room_config(n_robots=1, n_humans=2))
+    for keep, mode in ((True, "fetch"), (False, "lead")):
+        monkeypatch.setitem(guides_module.KEEP_FETCHING, "grid", keep)
+        guide = ShepherdGuide()
+        world = guide.guide_map(world_map)
+        guide.claims = {0: 1}
+        guide.tasks = {0: Task("fetch", (6 * world.cols + 17,), 1)}
+        scene = hand_scene(world, [(4, 8)], [(4, 10), (6, 17)], follows=[0, -1])
+        guide._plan(engine, world, scene)
+        assert guide.tasks[0].mode == mode and guide.tasks[0].dependents == [0], (keep, guide.tasks)
+        assert guide.claims == ({0: 1} if keep else {}), (keep, guide.claims)
+
+
+def test_grid_robots_idle_beyond_the_first_leave():
+    # one needy human below the wall, three robots above it: one fetches, one parks, the third leaves
+    # (IDLE_ROBOTS); with nobody needy, one robot parks beside the door and the others leave
+    world_map = make_map(WIDE)
+    engine = SimpleNamespace(mode="grid", config=room_config(n_robots=3, n_humans=1))
+    guide = ShepherdGuide()
+    world = guide.guide_map(world_map)
+    scene = hand_scene(world, [(1, 5), (1, 9), (1, 13)], [(6, 3)], follows=[-1])
+    guide._plan(engine, world, scene)
+    modes = [guide.tasks[i].mode for i in range(3)]
+    assert sorted(modes) == ["fetch", "leave", "park"], modes
+    idle = [i for i in range(3) if modes[i] != "fetch"]
+    assert modes[idle[0]] == "park" and modes[idle[1]] == "leave", modes
+    assert guides_module.IDLE_ROBOTS["grid"] == 1
+    guide = ShepherdGuide()
+    scene = hand_scene(world, [(1, 5), (1, 9), (1, 13)], [], follows=[])
+    guide._plan(engine, world, scene)
+    assert [guide.tasks[i].mode for i in range(3)] == ["park", "leave", "leave"], guide.tasks
+
+
+def test_a_grid_robot_fetching_does_not_wait_for_followers_falling_out_of_sight(monkeypatch):
+    # robot 0 stands above the passage on its way down to human 1; its follower (human 0) is off to the side in the
+    # upper room. Stepping into the passage loses sight of the follower: in the grid the robot steps in anyway
+    # (FETCH_WAITS; the follower stays where it is and is collected on the way back), a waiting one does not
+    world_map = make_map(WIDE)
+    config = room_config(n_robots=1, n_humans=2)
+    for waits in (False, True):
+        monkeypatch.setitem(guides_module.FETCH_WAITS, "grid", waits)
+        guide = ShepherdGuide()
+        world = guide.guide_map(world_map)
+        scene = hand_scene(world, [(2, 9)], [(2, 3), (6, 16)], follows=[0, -1])
+        codes = [WALL if wall else EMPTY for wall in world.wall]
+        for p in world.exit_cells:
+            codes[p] = EXIT
+        codes[scene.robot_cell[0]] = ROBOT
+        for p in scene.human_cell:
+            codes[p] = HUMAN
+        engine = SimpleNamespace(mode="grid", config=config)
+        task = Task("fetch", (scene.human_cell[1],), 1, [0])
+        action, cell = guide._choose_move(engine, world, scene, 0, task, codes, "grid")
+        assert (cell // world.cols == 3) == (not waits), (waits, action, divmod(cell, world.cols))
