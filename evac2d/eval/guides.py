@@ -24,8 +24,7 @@ The shepherd plans once per round (:meth:`ShepherdGuide._plan`):
 3. Tasks: ``fetch`` the claimed human (walk toward it; within :data:`APPROACH`
    cells and in sight, wait for it to follow; in the grid it does not wait
    for followers falling out of sight, :data:`FETCH_WAITS`), ``lead`` the
-   group to a free
-   spot beside a door (:mod:`evac2d.eval.guide_world`; a follower who sees the
+   group to a free spot beside a door (:mod:`evac2d.eval.guide_world`; a follower who sees the
    door from there prefers it to the robot and walks out), ``park`` on a free
    spot when there is nothing to do (a beacon for anyone who sees it; the grid
    robot in the doorway would block it, the spots are beside it), ``leave``
@@ -33,9 +32,9 @@ The shepherd plans once per round (:meth:`ShepherdGuide._plan`):
    (grid, ``evacuate``), when it is idle beyond the first :data:`IDLE_ROBOTS`
    (grid, even while somebody is needy), or at once (physics, where a body
    near the door is in the way, and the ``paper`` objective, whose episode
-   ends when the robots are out). A robot standing on the next cells of a robot with
-   priority (leading before fetching before the rest) steps off its path
-   (``yield``).
+   ends when the robots are out). A robot standing on the next cells of a
+   robot with priority (leading before fetching before the rest) steps off its
+   path (``yield``).
 
 Each robot then picks a move (:meth:`ShepherdGuide._choose_move`): STAY or a
 free neighbour cell, scored by its walking distance to the goal and by the
