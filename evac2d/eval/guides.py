@@ -61,8 +61,11 @@ from evac2d.eval.guide_world import GuideMap, Scene, distance, read_scene
 from evac2d.geometry import exit_distance_field, nearest_exit_distance
 from evac2d.maps import EMPTY, EXIT, GridMap
 
-COLLECT_RADIUS = 6.0
-"""A robot with a group claims another needy human only this close (walking distance, cells)."""
+COLLECT_RADIUS = {"grid": 3.0, "physics": 6.0}
+"""Per mode: a robot with a group claims another needy human only this close (walking distance, cells).
+Grid: a leading robot that turns aside for humans 4-6 cells off its way loses time and lets its group straggle
+in the passages (layout_3, seeds 100000+: 3.9 % of episodes truncated at 6 cells, 0.5 % at 3; 0, 2 and 3 cells
+are alike); physics unchanged (not tuned)."""
 COVER_COST = 15.0
 """A claim on a needy human within :data:`COLLECT_RADIUS` of another robot's claim counts this much farther
 (walking distance, cells): that robot collects it, the others had better fetch someone else."""
@@ -243,7 +246,7 @@ class ShepherdGuide:
                 return d < math.inf
             if KEEP_FETCHING[connectivity] and previous.get(i) == h and self._fetched_last(i):
                 return True  # humans joined it on the way: it goes on to the one it was fetching
-            return d <= COLLECT_RADIUS and out[s.human_cell[h]] <= out[s.robot_cell[i]] + 1.0
+            return d <= COLLECT_RADIUS[connectivity] and out[s.human_cell[h]] <= out[s.robot_cell[i]] + 1.0
 
         pairs = []
         for h in range(n_h):
@@ -257,7 +260,8 @@ class ShepherdGuide:
             _, i, h = min((cost + (COVER_COST if h in covered else 0.0), i, h) for cost, i, h in pairs)
             self.claims[i] = h
             to_claim = world.field(connectivity, (s.human_cell[h],))
-            covered.update(x for x in range(n_h) if needy[x] and to_claim[s.human_cell[x]] <= COLLECT_RADIUS)
+            covered.update(x for x in range(n_h)
+                           if needy[x] and to_claim[s.human_cell[x]] <= COLLECT_RADIUS[connectivity])
             pairs = [pair for pair in pairs if pair[1] != i and pair[2] != h]
         anyone_needy = any(needy)
         leave_when_idle = connectivity != "grid" or engine.config.objective == "paper"

@@ -323,3 +323,19 @@ def test_a_grid_robot_fetching_does_not_wait_for_followers_falling_out_of_sight(
         task = Task("fetch", (scene.human_cell[1],), 1, [0])
         action, cell = guide._choose_move(engine, world, scene, 0, task, codes, "grid")
         assert (cell // world.cols == 3) == (not waits), (waits, action, divmod(cell, world.cols))
+
+
+def test_a_grid_robot_leading_collects_only_humans_close_to_it(monkeypatch):
+    # robot 0 leads human 0 out of the lower room; needy human 1 stands 2 or 4 cells nearer the passage. A leading
+    # robot claims it only within COLLECT_RADIUS (grid 3 cells): it turns aside for the near one only
+    world_map = make_map(WIDE)
+    engine = SimpleNamespace(mode="grid", config=room_config(n_robots=1, n_humans=2))
+    assert guides_module.COLLECT_RADIUS["grid"] == 3.0
+    for radius, column, claimed in ((3.0, 12, True), (3.0, 10, False), (6.0, 10, True)):
+        monkeypatch.setitem(guides_module.COLLECT_RADIUS, "grid", radius)
+        guide = ShepherdGuide()
+        world = guide.guide_map(world_map)
+        scene = hand_scene(world, [(5, 14)], [(6, 14), (5, column)], follows=[0, -1])
+        guide._plan(engine, world, scene)
+        assert (guide.claims == {0: 1}) == claimed, (radius, column, guide.claims)
+        assert guide.tasks[0].mode == ("fetch" if claimed else "lead"), (radius, column, guide.tasks)
