@@ -143,7 +143,8 @@ class TrainingRecipe:
         algorithm: ``"DQN"``, ``"PPO"`` or ``"A2C"``.
         policy: SB3 policy name (``"MlpPolicy"``).
         hyperparameters: Keyword arguments of the SB3 constructor (read-only mapping).
-        total_steps: SB3 timesteps to train (one per robot slot per step).
+        total_steps: SB3 timesteps to train (one per robot slot per step); 0 with ``pretrain``: no RL,
+            the cloned policy is the run's policy.
         n_envs: Parallel env copies; the VecEnv has ``n_envs * n_robots`` slots.
         seed: Seed of the run (env copy ``c`` starts from ``seed + c``).
         checkpoint_interval: Steps between checkpoints.
@@ -207,11 +208,12 @@ class TrainingRecipe:
         if self.backend == "sb3":
             require(self.algorithm in ALGORITHMS, "algorithm", ", ".join(repr(a) for a in ALGORITHMS))
         require(self.policy in POLICIES, "policy", " or ".join(repr(p) for p in POLICIES))
-        for key, low in (("total_steps", 1), ("n_envs", 1), ("checkpoint_interval", 1), ("eval_episodes", 0),
-                         ("eval_max_cycles", 1), ("torch_threads", 0)):
+        steps_low = 0 if self.pretrain is not None else 1  # 0 with [pretrain]: the cloned policy is the result
+        for key, low in (("total_steps", steps_low), ("n_envs", 1), ("checkpoint_interval", 1),
+                         ("eval_episodes", 0), ("eval_max_cycles", 1), ("torch_threads", 0)):
             value = getattr(self, key)
             require(isinstance(value, int) and not isinstance(value, bool) and value >= low, key,
-                    f"an integer >= {low}")
+                    f"an integer >= {low}" + (" (0 only with a [pretrain] table)" if key == "total_steps" else ""))
         require(isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0, "seed",
                 "an integer >= 0")
         require(self.n_envs >= len(self.scenarios), "n_envs",

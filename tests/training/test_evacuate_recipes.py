@@ -88,6 +88,21 @@ def test_short_run_of_the_recipe_shape(tmp_path: Path, name: str) -> None:
     assert (tmp_path / f"{name}.run" / "pretrained.zip").is_file()
 
 
+def test_zero_steps_with_pretrain_ships_the_cloned_policy(tmp_path: Path) -> None:
+    import torch
+    from stable_baselines3 import PPO
+
+    path = _small_copy("evacuate_grid", tmp_path, total_steps=0)
+    assert load_recipe(path).total_steps == 0
+    result = run_training(path, progress_bar=False)
+    card = json.loads((tmp_path / "evacuate_grid.json").read_text())
+    assert result.steps == 0 and card["steps"] == 0 and card["pretrain"]["rounds"][0]["samples"] > 0
+    assert card["evaluation"]["by_scenario"]
+    shipped = PPO.load(tmp_path / "evacuate_grid.zip", device="cpu").policy.state_dict()
+    cloned = PPO.load(tmp_path / "evacuate_grid.run" / "pretrained.zip", device="cpu").policy.state_dict()
+    assert shipped.keys() == cloned.keys() and all(torch.equal(shipped[k], cloned[k]) for k in shipped)
+
+
 def test_held_out_evaluation_on_generated_buildings_via_the_cli(tmp_path: Path) -> None:
     policy = _small_policy(tmp_path)
     out = subprocess.run(
