@@ -223,7 +223,8 @@ def _check_policy_fits(policy: Any, config: ScenarioConfig, modes: list[str]) ->
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``evac2d`` command."""
     parser = argparse.ArgumentParser(
-        prog="evac2d", description="Robot-guided evacuation with multi-agent reinforcement learning, grid and physics modes.")
+        prog="evac2d",
+        description="Robot-guided evacuation with multi-agent reinforcement learning, grid and physics modes.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     run = sub.add_parser("run", help="the demo: the paper's DQN beside the evacuation guides, and a video")
