@@ -360,8 +360,8 @@ def _parse_header(lines: list[str], source: str) -> tuple[dict[str, str], dict[s
             raise MapError(source, index + 1, 1, "a grid row right after the header: put one blank line "
                                                  "between the header and the grid")
         if not sep:
-            bad = [(c, ch) for c, ch in enumerate(line) if ch not in MAP_CHARS and not ch.isspace()]
-            if index == 0 and len(bad) <= len(line.strip()) // 2:  # a grid row with a stray character
+            bad = [(c, ch) for c, ch in enumerate(line.rstrip()) if ch not in MAP_CHARS]
+            if index == 0 and 0 < len(bad) <= len(line.strip()) // 2:  # a grid row with a stray character
                 c, ch = bad[0]
                 raise MapError(source, index + 1, c + 1,
                                f"unknown cell character {ch!r}; valid: {CELL_CHARS_TEXT}")

@@ -102,6 +102,8 @@ def test_headerless_grid_errors_name_the_grid_line():
         parse_map("\n" + "\n".join(["#EE##", "#.X.#", "#...#", "#####"]), source="bad.map")
     with pytest.raises(MapError, match=r"bad.map:1:4: unknown cell character 'X'"):
         parse_map("\n".join(["#EEX#", "#...#", "#...#", "#####"]), source="bad.map")
+    with pytest.raises(MapError, match=r"bad.map:1:3: unknown cell character ' '"):
+        parse_map("\n".join(["#E #E#", "#....#", "######"]), source="bad.map")
     with pytest.raises(MapError, match=r"bad.map:2:5: ragged row: 4 cells, the first row has 5"):
         parse_map("\n".join(["#EE##", "#..#", "#####"]), source="bad.map")
 
