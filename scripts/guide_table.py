@@ -23,6 +23,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from evac2d.atomic import atomic_output
+
 ROWS = ("baseline", "two_exits", "random_exit", "layout_1", "layout_2", "layout_3", "layout_4", "layout_5",
         "generated")
 HELD_OUT_MAP_SEEDS = "[1000000,2000000]"
@@ -108,9 +110,8 @@ def write_card_table(card: Path, out: Path, policies: list[tuple[str, str]], row
             if path.exists():
                 table["rows"].setdefault(row, {})[label] = {"policy": spec, **json.loads(path.read_text())}
     data["evaluation_table"] = table
-    tmp = card.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=1) + "\n")
-    tmp.replace(card)
+    with atomic_output(card) as tmp:
+        tmp.write_text(json.dumps(data, indent=1) + "\n")
 
 
 if __name__ == "__main__":
