@@ -244,7 +244,8 @@ class ShepherdGuide:
             d = world.field(connectivity, (s.human_cell[h],))[s.robot_cell[i]]
             if d == math.inf or not group[i]:
                 return d < math.inf
-            if KEEP_FETCHING[connectivity] and previous.get(i) == h and self._fetched_last(i):
+            if (KEEP_FETCHING[connectivity] and previous.get(i) == h
+                    and self.tasks.get(i, Task("park")).mode == "fetch"):  # it was fetching h last round
                 return True  # humans joined it on the way: it goes on to the one it was fetching
             return d <= COLLECT_RADIUS[connectivity] and out[s.human_cell[h]] <= out[s.robot_cell[i]] + 1.0
 
@@ -301,11 +302,6 @@ class ShepherdGuide:
             self._stall[i] = 0 if moved or tasks[i].mode != "lead" else self._stall.get(i, 0) + 1
             self._last_cell[i] = s.robot_cell[i]
         self.tasks = tasks
-
-    def _fetched_last(self, i: int) -> bool:
-        """True if robot ``i`` was fetching last round (its claim then is in ``self.claims`` until the new one)."""
-        task = self.tasks.get(i)
-        return task is not None and task.mode == "fetch"
 
     def _assign_guides(self, world: GuideMap, vision: float, s: Scene) -> None:
         """Fill ``s.guide``: the robot each human belongs to, kept from round to round.
