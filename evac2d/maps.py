@@ -346,10 +346,8 @@ def _parse_header(lines: list[str], source: str) -> tuple[dict[str, str], dict[s
     """
     header: dict[str, str] = {}
     header_lines: dict[str, int] = {}
-    index = 0
-    while index < len(lines) and not lines[index].strip():
-        index += 1
-    if index < len(lines) and set(lines[index].strip()) <= MAP_CHARS:
+    first = next((line.strip() for line in lines if line.strip()), "")
+    if first and set(first) <= MAP_CHARS:
         return header, header_lines, 0  # no header: the grid comes first
     index = 0
     while index < len(lines) and lines[index].strip():
