@@ -44,10 +44,12 @@ def row_command(spec: str, mode: str, row: str, episodes: int, buildings: int, o
 
 
 def cell(metrics: dict, name: str, digits: int = 1) -> str:
-    """``mean +- ci95`` of one metric, ``-`` when no episode has it."""
+    """``mean +- ci95`` of one metric; the mean and ``(n = 1)`` when one episode has it; ``-`` when none has."""
     m = metrics[name]
     if m["mean"] is None:
         return "-"
+    if m["ci95"] is None:
+        return f"{m['mean']:.{digits}f} (n = {m['n']})"
     return f"{m['mean']:.{digits}f} ± {m['ci95']:.{digits}f}"
 
 

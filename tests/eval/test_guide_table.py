@@ -71,3 +71,14 @@ def test_card_gets_the_table_and_keeps_its_other_keys(table: tuple[Path, str], t
     assert set(rows) == {"baseline", "generated"}
     assert rows["baseline"]["shepherd"]["policy"] == "shepherd"
     assert data["evaluation_table"]["generated"]["map_seeds"] == [1_000_000, 2_000_000]
+
+
+def test_a_time_measured_in_one_episode_only_prints_its_mean(tmp_path: Path) -> None:
+    metrics = {"evacuated_pct": {"mean": 69.0, "std": 10.0, "ci95": 2.0, "n": 100},
+               "truncated": {"mean": 0.99, "std": 0.1, "ci95": 0.02, "n": 100},
+               "evac_rounds": {"mean": 309.0, "std": None, "ci95": None, "n": 1}}
+    (tmp_path / "one__baseline.json").write_text(json.dumps({"metrics": metrics}))
+    command = [sys.executable, str(SCRIPT), "--mode", "grid", "--out", str(tmp_path), "--rows", "baseline",
+               "--policy", "one=shepherd", "--no-run"]
+    stdout = subprocess.run(command, capture_output=True, text=True, check=True, timeout=60).stdout
+    assert "| baseline | 69.00 ± 2.00 / 99.0 / 309.0 (n = 1) |" in stdout
