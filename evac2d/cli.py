@@ -292,7 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     plot = sub.add_parser("plot", help="result plots (PNG): learning curves, metric bars")
     plot_sub = plot.add_subparsers(dest="plot_command", metavar="KIND")
-    curves = plot_sub.add_parser("curves", help="mean episodic reward against steps from training logs")
+    curves = plot_sub.add_parser("curves", help="mean episodic reward against steps from training logs (a "
+                                    "run that trained by cloning alone: its cloning rounds)")
     curves.add_argument("logs", nargs="+", help="progress.csv files or run folders (one curve each)")
     curves.add_argument("--out", type=_output_arg(".png"), required=True, help="output PNG")
     curves.add_argument("--smooth", type=_positive_int, default=1, help="moving-average window in log rows")
@@ -630,12 +631,20 @@ def cmd_plot(args: argparse.Namespace) -> int:
         raise InputError("plot needs a kind: curves or bars (see evac2d plot --help)")
     _check_outputs(args.out)
     if args.plot_command == "curves":
-        logs = [Path(p) / "progress.csv" if Path(p).is_dir() else Path(p) for p in args.logs]
-        for log in logs:
-            if not log.is_file():
-                raise FileNotFoundError(f"training log not found: {log}")
-        runs = {log.parent.name if log.name == "progress.csv" else log.stem: _read_progress(log) for log in logs}
-        plots.plot_learning_curves(runs, args.out, smooth=args.smooth)
+        cloned = {Path(p).name: _read_cloning(Path(p)) for p in args.logs if _cloned_only(Path(p))}
+        if cloned and len(cloned) < len(args.logs):
+            raise InputError(f"{next(p for p in args.logs if not _cloned_only(Path(p)))}: plot curves draws "
+                             f"cloning-only runs ({', '.join(cloned)}) or RL logs, not both on one chart")
+        if cloned:
+            plots.plot_cloning_curves(cloned, args.out)
+        else:
+            logs = [Path(p) / "progress.csv" if Path(p).is_dir() else Path(p) for p in args.logs]
+            for log in logs:
+                if not log.is_file():
+                    raise FileNotFoundError(f"training log not found: {log}")
+            runs = {log.parent.name if log.name == "progress.csv" else log.stem: _read_progress(log)
+                    for log in logs}
+            plots.plot_learning_curves(runs, args.out, smooth=args.smooth)
     elif args.plot_command == "bars":
         tables = {}
         for path in args.tables:
@@ -655,6 +664,24 @@ def cmd_plot(args: argparse.Namespace) -> int:
         plots.plot_metric_bars(tables, metrics, args.out)
     print(f"wrote {args.out}")
     return 0
+
+
+def _cloned_only(run: Path) -> bool:
+    """A run folder that trained by behaviour cloning alone: a ``pretrain.json`` and an RL log without a row."""
+    log = run / "progress.csv"
+    return (run / "pretrain.json").is_file() and (not log.is_file() or not log.read_text(encoding="utf-8").strip())
+
+
+def _read_cloning(run: Path) -> list[dict]:
+    """The rounds of a run's ``pretrain.json``."""
+    path = run / "pretrain.json"
+    try:
+        rounds = json.loads(path.read_text(encoding="utf-8"))["rounds"]
+    except (UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError):
+        raise InputError(f"{path}: not a pretraining record (no 'rounds')") from None
+    if not isinstance(rounds, list) or not rounds:
+        raise InputError(f"{path}: 'rounds' holds no round")
+    return rounds
 
 
 def _read_progress(log: Path):  # type: ignore[no-untyped-def]

@@ -90,6 +90,25 @@ def test_render_compare_gif_and_plots(tmp_path, capsys):
     assert bars.stat().st_size > 1000 and curves.stat().st_size > 1000
 
 
+def test_plot_curves_of_a_run_that_trained_by_cloning_alone(tmp_path, capsys):
+    run = tmp_path / "clone.run"
+    run.mkdir()
+    (run / "progress.csv").write_text("")  # no RL: SB3's logger wrote no row
+    rounds = [{"round": 0, "samples": 100, "accuracy": 0.5, "val_accuracy": 0.4, "evacuated_pct": 95.0},
+              {"round": 1, "samples": 150, "accuracy": 0.6, "val_accuracy": 0.42, "evacuated_pct": 93.0}]
+    (run / "pretrain.json").write_text(json.dumps({"rounds": rounds}))
+    curves = tmp_path / "cloning.png"
+    assert main(["plot", "curves", str(run), "--out", str(curves)]) == 0
+    assert curves.stat().st_size > 1000
+    log = tmp_path / "progress.csv"
+    log.write_text("time/total_timesteps,rollout/ep_rew_mean\n100,-3.0\n")
+    assert main(["plot", "curves", str(run), str(log), "--out", str(tmp_path / "mixed.png")]) == 2
+    assert "cloning-only runs (clone.run) or RL logs, not both" in capsys.readouterr().err
+    (run / "pretrain.json").write_text("{}")
+    assert main(["plot", "curves", str(run), "--out", str(tmp_path / "bad.png")]) == 2
+    assert "pretrain.json: not a pretraining record" in capsys.readouterr().err
+
+
 def test_the_demo_puts_the_paper_dqn_beside_the_evacuation_guides(capsys, tmp_path):
     video = tmp_path / "demo.gif"
     assert main(["run", "--episodes", "2", "--video", str(video)]) == 0

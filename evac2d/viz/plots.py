@@ -3,6 +3,9 @@
 * :func:`plot_learning_curves`: mean episodic reward against training steps,
   several runs on one chart (the paper's Fig. 4 / 5). Runs come as arrays or as
   Stable-Baselines3 ``progress.csv`` files (:func:`load_progress_csv`).
+* :func:`plot_cloning_curves`: the behaviour-cloning rounds of a run
+  (``NAME.run/pretrain.json``): training and held-out accuracy, and the share
+  evacuated in each round's episodes, against the demonstration pairs so far.
 * :func:`plot_metric_bars`: one bar chart per metric, one bar per policy or
   condition, with 95 % confidence intervals, from aggregate metric tables of the
   form ``{metric: {"mean": float, "std": float, "ci95": float, "n": int}}``.
@@ -114,6 +117,50 @@ def plot_learning_curves(runs: Mapping[str, RunSeries] | Sequence[str | Path], p
         ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize="small")
+    figure.tight_layout()
+    return _save_png(figure, path)
+
+
+def plot_cloning_curves(runs: Mapping[str, Sequence[Mapping[str, float]]], path: str | Path, *,
+                        width_px: int = 1000, height_px: int = 420, dpi: int = 100) -> Path:
+    """Plot behaviour cloning and DAgger rounds, several runs on one chart.
+
+    Args:
+        runs: ``{label: rounds}``, each round a record of ``pretrain.json``
+            (``samples``, ``accuracy``, ``val_accuracy``, ``evacuated_pct``).
+        path: Destination ``.png``.
+        width_px: Image width in pixels.
+        height_px: Image height in pixels.
+        dpi: Image resolution.
+
+    Returns:
+        The written path.
+
+    Raises:
+        ValueError: ``runs`` is empty, a run has no round, or a round lacks a field.
+    """
+    if not runs:
+        raise ValueError("runs must hold at least one run")
+    figure = _figure(width_px, height_px, dpi)
+    accuracy_ax, evacuated_ax = figure.add_subplot(1, 2, 1), figure.add_subplot(1, 2, 2)
+    for index, (label, rounds) in enumerate(runs.items()):
+        if not rounds:
+            raise ValueError(f"runs[{label!r}] has no round")
+        try:
+            samples = [float(r["samples"]) for r in rounds]
+            columns = {key: [float(r[key]) for r in rounds] for key in ("accuracy", "val_accuracy", "evacuated_pct")}
+        except KeyError as missing:
+            raise ValueError(f"runs[{label!r}]: a round has no {missing}") from None
+        color = f"C{index % 10}"
+        accuracy_ax.plot(samples, columns["accuracy"], "o--", color=color, label=f"{label}: training")
+        accuracy_ax.plot(samples, columns["val_accuracy"], "o-", color=color, label=f"{label}: held out")
+        evacuated_ax.plot(samples, columns["evacuated_pct"], "o-", color=color, label=label)
+    accuracy_ax.set_ylabel("accuracy (the demonstrator's action)")
+    evacuated_ax.set_ylabel("evacuated % in the round's episodes")
+    for ax in (accuracy_ax, evacuated_ax):
+        ax.set_xlabel("demonstration pairs (round 0: cloning, then DAgger)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
     figure.tight_layout()
     return _save_png(figure, path)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evac2d.viz.plots import load_progress_csv, plot_learning_curves, plot_metric_bars
+from evac2d.viz.plots import load_progress_csv, plot_cloning_curves, plot_learning_curves, plot_metric_bars
 
 PROGRESS_CSV = (
     "time/fps,rollout/ep_rew_mean,time/total_timesteps,train/loss\n"
@@ -64,6 +64,28 @@ def test_learning_curves_rejects_bad_input(tmp_path):
         plot_learning_curves({"bad": ([1, 2, 3], [1, 2])}, tmp_path / "x.png")
     with pytest.raises(ValueError, match="png"):
         plot_learning_curves({"ok": ([1, 2], [1, 2])}, tmp_path / "x.jpg")
+
+
+CLONING_ROUNDS = [
+    {"round": 0, "samples": 1000, "accuracy": 0.45, "val_accuracy": 0.37, "evacuated_pct": 92.8},
+    {"round": 1, "beta": 0.5, "samples": 1500, "accuracy": 0.54, "val_accuracy": 0.38, "evacuated_pct": 91.6},
+]
+
+
+def test_cloning_curves(tmp_path):
+    out = plot_cloning_curves({"physics": CLONING_ROUNDS, "grid": CLONING_ROUNDS[:1]}, tmp_path / "cloning.png",
+                              width_px=900, height_px=400)
+    assert png_size(out) == (900, 400)
+
+
+def test_cloning_curves_rejects_bad_input(tmp_path):
+    with pytest.raises(ValueError, match="runs"):
+        plot_cloning_curves({}, tmp_path / "x.png")
+    with pytest.raises(ValueError, match="runs\\['empty'\\] has no round"):
+        plot_cloning_curves({"empty": []}, tmp_path / "x.png")
+    with pytest.raises(ValueError, match="'val_accuracy'"):
+        plot_cloning_curves({"bad": [{"samples": 1, "accuracy": 0.5, "evacuated_pct": 90.0}]}, tmp_path / "x.png")
+    assert not (tmp_path / "x.png").exists()
 
 
 def test_metric_bars(tmp_path):
