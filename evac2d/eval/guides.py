@@ -79,7 +79,8 @@ fetch the humans deep inside first (the last one out sets the evacuation time) a
 the way back. Physics keeps plain nearest pairs (not tuned there)."""
 LEAD_MAX = {"grid": 2.5, "physics": 5.0}
 """Per mode: a leading robot waits when its nearest follower would trail more than this (cells); physics
-followers brake as they near the robot (at (distance - gap) / 1.5 s), so they keep up only from farther.
+followers brake as they near the robot (at (distance - gap) / 0.5 s with at most 64 bodies, the brake time of
+:class:`~evac2d.humans.follower.FollowerModel`), so they keep up only from farther.
 Grid: a follower at most a diagonal-and-a-step (sqrt 5) behind; humans move at random a quarter of the time,
 and a robot pulling ahead only spreads its group out in the passages."""
 KEEP_FETCHING = {"grid": True, "physics": False}
