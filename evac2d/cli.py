@@ -631,12 +631,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
         raise InputError("plot needs a kind: curves or bars (see evac2d plot --help)")
     _check_outputs(args.out)
     if args.plot_command == "curves":
-        cloned = {Path(p).name: _read_cloning(Path(p)) for p in args.logs if _cloned_only(Path(p))}
-        if cloned and len(cloned) < len(args.logs):
-            raise InputError(f"{next(p for p in args.logs if not _cloned_only(Path(p)))}: plot curves draws "
-                             f"cloning-only runs ({', '.join(cloned)}) or RL logs, not both on one chart")
-        if cloned:
-            plots.plot_cloning_curves(cloned, args.out)
+        cloned_only = [_cloned_only(Path(p)) for p in args.logs]
+        if any(cloned_only):
+            if not all(cloned_only):
+                names = ", ".join(Path(p).name for p, c in zip(args.logs, cloned_only) if c)
+                raise InputError(f"{args.logs[cloned_only.index(False)]}: plot curves draws "
+                                 f"cloning-only runs ({names}) or RL logs, not both on one chart")
+            plots.plot_cloning_curves({Path(p).name: _read_cloning(Path(p)) for p in args.logs}, args.out)
         else:
             logs = [Path(p) / "progress.csv" if Path(p).is_dir() else Path(p) for p in args.logs]
             for log in logs:
