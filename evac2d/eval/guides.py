@@ -29,7 +29,7 @@ The shepherd plans once per round (:meth:`ShepherdGuide._plan`):
    spot when there is nothing to do (a beacon for anyone who sees it; the grid
    robot in the doorway would block it, the spots are beside it), ``leave``
    (step onto an exit) when nobody inside is needy and the robot has no spot
-   (grid, ``evacuate``), when it is idle beyond the first :data:`IDLE_ROBOTS`
+   (grid, ``evacuate``), when it is idle beyond the :data:`IDLE_ROBOTS` nearest an exit
    (grid, even while somebody is needy), or at once (physics, where a body
    near the door is in the way, and the ``paper`` objective, whose episode
    ends when the robots are out). A robot standing on the next cells of a
@@ -92,8 +92,9 @@ FETCH_WAITS = {"grid": False, "physics": True}
 it goes on; a human who sees no robot and no exit stays where it is (but for its random moves), and the robot
 collects it on the way back. Waiting at a passage (layout_3) held a robot and its group there for good."""
 IDLE_ROBOTS: dict[str, int | None] = {"grid": 1, "physics": None}
-"""Per mode: at most this many robots with nothing to do park (the lowest indices); the others leave (None: all
-park). Grid: a parked robot is one more body and beacon in the way of the groups the others lead, and one
+"""Per mode: at most this many robots with nothing to do park (those nearest an exit by walking distance, then the
+lowest index: a rule a robot can read from its own window, so a policy cloned from the shepherd can learn it); the
+others leave (None: all park). Grid: a parked robot is one more body and beacon in the way of the groups the others lead, and one
 robot waiting beside the door is beacon enough; physics robots with nothing to do leave anyway unless somebody
 is needy (not tuned)."""
 TRAIL_COST = 2.0
@@ -280,7 +281,8 @@ class ShepherdGuide:
                 tasks[i] = Task("park")
         idle_max = IDLE_ROBOTS[connectivity]
         if idle_max is not None:
-            for i in [i for i in robots if tasks[i].mode == "park"][idle_max:]:
+            idle = sorted((i for i in robots if tasks[i].mode == "park"), key=lambda i: (out[s.robot_cell[i]], i))
+            for i in idle[idle_max:]:
                 tasks[i] = Task("leave", world.exit_cells)
         taken: set[int] = set()
         for i in sorted((i for i in robots if not tasks[i].targets), key=lambda i: (tasks[i].mode != "lead", i)):

@@ -300,6 +300,11 @@ def test_grid_robots_idle_beyond_the_first_leave():
     scene = hand_scene(world, [(1, 5), (1, 9), (1, 13)], [], follows=[])
     guide._plan(engine, world, scene)
     assert [guide.tasks[i].mode for i in range(3)] == ["park", "leave", "leave"], guide.tasks
+    # the one that parks is the one nearest an exit, whatever its index (a robot sees that in its window)
+    guide = ShepherdGuide()
+    scene = hand_scene(world, [(1, 13), (1, 17), (1, 4)], [], follows=[])
+    guide._plan(engine, world, scene)
+    assert [guide.tasks[i].mode for i in range(3)] == ["leave", "leave", "park"], guide.tasks
 
 
 def test_a_grid_robot_fetching_does_not_wait_for_followers_falling_out_of_sight(monkeypatch):
