@@ -31,7 +31,14 @@ def run_episode(env: GridAECEnv | EvacuationParallelEnv, policy: Policy, seed: i
             more at the end if the episode ended within a round (the grid's last
             robot leaving, or ``max_cycles`` mid-round), so the last call always
             sees the final state; never called inside the env's step.
+
+    Raises:
+        ValueError: ``policy`` was trained on observations unlike ``env``'s
+            (one line naming the shapes and the observation kind to choose).
     """
+    check = getattr(policy, "check_observation_space", None)  # learned policies know their space
+    if check is not None:
+        check(env.observation_space(env.possible_agents[0]))
     policy.reset()
     engine = env.engine
     if isinstance(env, GridAECEnv):
@@ -90,12 +97,8 @@ def evaluate(policy: Policy | str | Path, scenario: ScenarioConfig | str | None 
         raise ValueError(f"episodes must be >= 1, not {episodes}")
     config = resolve_scenario(scenario)
     env = make_eval_env(config, mode)
-    space = env.observation_space(env.possible_agents[0])
     if not hasattr(policy, "act"):
         policy = load_policy(policy)
-    check = getattr(policy, "check_observation_space", None)  # learned policies know their space
-    if check is not None:
-        check(space)
     iterator = range(episodes)
     if progress:
         from tqdm import tqdm

@@ -82,6 +82,12 @@ def test_policy_observation_mismatch_is_a_clear_error():
     assert path is not None, "the shipped grid policy is missing from policies/"
     with pytest.raises(ValueError, match=r"expects observations of shape \(20, 20\), the scenario gives \(58,\)"):
         evaluate_summary(path, ScenarioConfig(observation="continuous"), mode="physics", episodes=1)
+    # the same line when an episode is played directly, not a shape error from inside the network
+    from evac2d.eval.evaluate import make_eval_env, run_episode
+
+    env = make_eval_env(ScenarioConfig(observation="local"), "grid")
+    with pytest.raises(ValueError, match=r"expects observations of shape \(20, 20\), the scenario gives"):
+        run_episode(env, load_policy(path), seed=0)
 
 
 @pytest.mark.parametrize("algorithm", ["PPO", "DQN", "A2C"])
