@@ -94,9 +94,9 @@ collects it on the way back. Waiting at a passage (layout_3) held a robot and it
 IDLE_ROBOTS: dict[str, int | None] = {"grid": 1, "physics": None}
 """Per mode: at most this many robots with nothing to do park (those nearest an exit by walking distance, then the
 lowest index: a rule a robot can read from its own window, so a policy cloned from the shepherd can learn it); the
-others leave (None: all park). Grid: a parked robot is one more body and beacon in the way of the groups the others lead, and one
-robot waiting beside the door is beacon enough; physics robots with nothing to do leave anyway unless somebody
-is needy (not tuned)."""
+others leave (None: all park). Grid: a parked robot is one more body and beacon in the way of the groups the others
+lead, and one robot waiting beside the door is beacon enough; physics robots with nothing to do leave anyway unless
+somebody is needy (not tuned)."""
 TRAIL_COST = 2.0
 """Score per cell the nearest follower would trail beyond :data:`LEAD_MAX` (the others queue behind it)."""
 LOST_COST = 20.0

@@ -7,6 +7,9 @@
   (``git status --porcelain``), taken when the run starts, before the run
   writes anything. The run's own outputs (``NAME.zip``, ``NAME.json``,
   ``NAME.run*``) do not count: an earlier run's results are not code.
+* :func:`source_state`: that of the recipe's tree and, when the evac2d
+  package that runs lives in another repository (a worktree run without
+  ``PYTHONPATH`` imports the editable install's tree), that one's too.
 * :func:`library_versions`.
 """
 
@@ -29,6 +32,8 @@ EVALUATION_NOTE = ("held-out seeds: disjoint from tuning_seeds (used to tune the
                    "evaluation) and from every training env reset; tune on tuning_seeds, never on these")
 UNCOMMITTED_SHOWN = 50
 """At most this many ``git status --porcelain`` lines go into the card."""
+CODE_FOLDER = Path(__file__).resolve().parents[1]
+"""The folder of the evac2d package that runs."""
 
 
 def final_evaluation(model: BaseAlgorithm | Any, recipe: TrainingRecipe, episodes: int | None = None,
@@ -133,6 +138,49 @@ def git_state(folder: Path, own_outputs: Sequence[Path] = ()) -> dict[str, Any]:
     lines = [line for line in status.splitlines() if line.strip()]
     changed = [line for line in lines if not _is_own(line[3:], skipped)]
     return {"git_commit": commit, "tree_clean": not changed, "uncommitted": changed[:UNCOMMITTED_SHOWN]}
+
+
+def source_state(recipe_folder: Path, own_outputs: Sequence[Path] = (),
+                 code_folder: Path | None = None) -> dict[str, Any]:
+    """:func:`git_state` of the recipe's repository, and of the running code's when that is another one.
+
+    Args:
+        recipe_folder: A folder inside the recipe's repository.
+        own_outputs: The run's own files (see :func:`git_state`).
+        code_folder: The evac2d package that runs (default :data:`CODE_FOLDER`).
+
+    Returns:
+        :func:`git_state` of ``recipe_folder``; when the code is in another
+        repository, also ``"code": {"path", "git_commit", "tree_clean",
+        "uncommitted"}`` of that repository, and ``tree_clean`` is False if
+        either tree has changes. Code outside any repository (an installed
+        wheel) adds nothing: the card's versions name it.
+    """
+    state = git_state(recipe_folder, own_outputs)
+    code_folder = CODE_FOLDER if code_folder is None else code_folder
+    code_top, recipe_top = _git(code_folder, "rev-parse", "--show-toplevel"), _git(recipe_folder, "rev-parse",
+                                                                                    "--show-toplevel")
+    if code_top is None or not code_top.strip():
+        return state
+    code_root = Path(code_top.strip()).resolve()
+    if recipe_top is not None and recipe_top.strip() and Path(recipe_top.strip()).resolve() == code_root:
+        return state
+    code = git_state(code_folder, own_outputs)
+    state["code"] = {"path": str(code_root), **code}
+    if code["tree_clean"] is False:
+        state["tree_clean"] = False
+    return state
+
+
+def code_note(state: dict[str, Any]) -> str | None:
+    """The line a run prints when :func:`source_state` found the code in another repository, else None."""
+    code = state.get("code")
+    if code is None:
+        return None
+    commit = (code["git_commit"] or "unknown")[:7]
+    changes = "with uncommitted changes" if code["tree_clean"] is False else "clean"
+    return (f"note: the evac2d code that runs is in {code['path']} (commit {commit}, {changes}), not in the "
+            f"recipe's repository; the card records both trees")
 
 
 def _is_own(path: str, skipped: list[str]) -> bool:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+import evac2d.training.card as card_module
 from evac2d.config import ConfigError
 from evac2d.training.card import EVALUATION_NOTE, final_evaluation
 from evac2d.training.recipe import DEFAULT_TUNING_SEEDS, load_recipe
@@ -75,7 +76,8 @@ def git(folder: Path, *args: str) -> str:
 
 
 @pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
-def test_card_records_the_commit_and_whether_the_tree_was_clean(tmp_path: Path) -> None:
+def test_card_records_the_commit_and_whether_the_tree_was_clean(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(card_module, "CODE_FOLDER", tmp_path)  # the code and the recipe in one repository
     path = write_recipe(tmp_path, "DQN", total_steps=300, checkpoint_interval=300, eval_episodes=0)
     git(tmp_path, "init", "-q")
     git(tmp_path, "add", path.name)
@@ -84,6 +86,7 @@ def test_card_records_the_commit_and_whether_the_tree_was_clean(tmp_path: Path) 
 
     clean = run_training(path, progress_bar=False).card
     assert clean["git_commit"] == head and clean["tree_clean"] is True and clean["uncommitted"] == []
+    assert "code" not in clean
 
     again = run_training(path, overwrite=True, progress_bar=False).card  # the earlier run's outputs are no code
     assert again["tree_clean"] is True
@@ -98,12 +101,43 @@ def test_card_records_the_commit_and_whether_the_tree_was_clean(tmp_path: Path) 
 
 
 @pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
-def test_card_outside_a_repository_says_unknown(tmp_path: Path) -> None:
+def test_card_records_the_code_tree_when_the_code_runs_from_another_repository(tmp_path: Path, monkeypatch,
+                                                                                capsys) -> None:
+    # a worktree run without PYTHONPATH imports the editable install's tree: the card must name that tree too
+    recipes, code = tmp_path / "recipes", tmp_path / "code"
+    recipes.mkdir()
+    (code / "evac2d").mkdir(parents=True)
+    path = write_recipe(recipes, "DQN", total_steps=300, checkpoint_interval=300, eval_episodes=0)
+    (code / "evac2d" / "guides.py").write_text("RULE = 1\n")
+    for folder in (recipes, code):
+        git(folder, "init", "-q")
+        git(folder, "add", ".")
+        git(folder, "commit", "-qm", "first")
+    code_head = git(code, "rev-parse", "HEAD").strip()
+    monkeypatch.setattr(card_module, "CODE_FOLDER", code / "evac2d")
+
+    clean = run_training(path, progress_bar=False).card
+    assert clean["tree_clean"] is True and clean["code"]["git_commit"] == code_head
+    assert Path(clean["code"]["path"]) == code.resolve() and clean["code"]["tree_clean"] is True
+    printed = capsys.readouterr().out
+    assert f"the evac2d code that runs is in {code.resolve()} (commit {code_head[:7]}, clean)" in printed
+
+    (code / "evac2d" / "guides.py").write_text("RULE = 2\n")  # an experiment nobody committed
+    dirty = run_training(path, overwrite=True, progress_bar=False).card
+    assert dirty["git_commit"] == git(recipes, "rev-parse", "HEAD").strip()
+    assert dirty["tree_clean"] is False and dirty["code"]["tree_clean"] is False
+    assert dirty["code"]["uncommitted"] == [" M evac2d/guides.py"]
+    assert "with uncommitted changes" in capsys.readouterr().out
+
+
+@pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
+def test_card_outside_a_repository_says_unknown(tmp_path: Path, monkeypatch) -> None:
     if subprocess.run(["git", "rev-parse"], cwd=tmp_path, capture_output=True).returncode == 0:
         pytest.skip("the temporary folder is inside a git repository")
+    monkeypatch.setattr(card_module, "CODE_FOLDER", tmp_path)  # code outside a repository too (an installed wheel)
     path = write_recipe(tmp_path, "DQN", total_steps=300, checkpoint_interval=300, eval_episodes=0)
     card = run_training(path, progress_bar=False).card
-    assert card["git_commit"] is None and card["tree_clean"] is None
+    assert card["git_commit"] is None and card["tree_clean"] is None and "code" not in card
 
 
 def test_cards_are_strict_json():
