@@ -153,15 +153,17 @@ def source_state(recipe_folder: Path, own_outputs: Sequence[Path] = (),
         :func:`git_state` of ``recipe_folder``; when the code is in another
         repository, also ``"code": {"path", "git_commit", "tree_clean",
         "uncommitted"}`` of that repository, and ``tree_clean`` is False if
-        either tree has changes. Code outside any repository (an installed
-        wheel) adds nothing: the card's versions name it.
+        either tree has changes. Code that no repository tracks (an installed
+        wheel, even in a virtual environment inside one) adds nothing: the
+        card's versions name it.
     """
     state = git_state(recipe_folder, own_outputs)
     code_folder = CODE_FOLDER if code_folder is None else code_folder
     code_top, recipe_top = _git(code_folder, "rev-parse", "--show-toplevel"), _git(recipe_folder, "rev-parse",
                                                                                     "--show-toplevel")
-    if code_top is None or not code_top.strip():
-        return state
+    tracked = _git(code_folder, "ls-files", "--", ".")
+    if code_top is None or not code_top.strip() or not tracked or not tracked.strip():
+        return state  # not in a repository, or an install inside one that does not track it
     code_root = Path(code_top.strip()).resolve()
     if recipe_top is not None and recipe_top.strip() and Path(recipe_top.strip()).resolve() == code_root:
         return state

@@ -129,6 +129,14 @@ def test_card_records_the_code_tree_when_the_code_runs_from_another_repository(t
     assert dirty["code"]["uncommitted"] == [" M evac2d/guides.py"]
     assert "with uncommitted changes" in capsys.readouterr().out
 
+    installed = code / ".venv" / "evac2d"  # an installed copy in another repository that does not track it
+    installed.mkdir(parents=True)
+    (code / ".gitignore").write_text(".venv/\n")
+    git(code, "add", ".gitignore")
+    git(code, "commit", "-qm", "ignore the venv")
+    assert "code" not in card_module.source_state(recipes, code_folder=installed)
+    assert card_module.source_state(recipes, code_folder=code / "evac2d")["code"]["tree_clean"] is False
+
 
 @pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
 def test_card_outside_a_repository_says_unknown(tmp_path: Path, monkeypatch) -> None:
