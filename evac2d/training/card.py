@@ -123,10 +123,9 @@ def git_state(folder: Path, own_outputs: Sequence[Path] = ()) -> dict[str, Any]:
     """
     commit = git_commit(folder)
     status = _git(folder, "status", "--porcelain")
-    top = _git(folder, "rev-parse", "--show-toplevel")
-    if commit is None or status is None or top is None:
+    root = _repository_root(folder)
+    if commit is None or status is None or root is None:
         return {"git_commit": commit, "tree_clean": None, "uncommitted": []}
-    root = Path(top.strip()).resolve()
     skipped: list[str] = []
     for output in own_outputs:
         try:
@@ -159,14 +158,10 @@ def source_state(recipe_folder: Path, own_outputs: Sequence[Path] = (),
     """
     state = git_state(recipe_folder, own_outputs)
     code_folder = CODE_FOLDER if code_folder is None else code_folder
-    code_top, recipe_top = _git(code_folder, "rev-parse", "--show-toplevel"), _git(recipe_folder, "rev-parse",
-                                                                                    "--show-toplevel")
-    tracked = _git(code_folder, "ls-files", "--", ".")
-    if code_top is None or not code_top.strip() or not tracked or not tracked.strip():
-        return state  # not in a repository, or an install inside one that does not track it
-    code_root = Path(code_top.strip()).resolve()
-    if recipe_top is not None and recipe_top.strip() and Path(recipe_top.strip()).resolve() == code_root:
-        return state
+    code_root = _repository_root(code_folder)
+    tracked = (_git(code_folder, "ls-files", "--", ".") or "").strip()
+    if code_root is None or not tracked or code_root == _repository_root(recipe_folder):
+        return state  # no repository tracks the code (an install), or it is the recipe's
     code = git_state(code_folder, own_outputs)
     state["code"] = {"path": str(code_root), **code}
     if code["tree_clean"] is False:
@@ -183,6 +178,12 @@ def code_note(state: dict[str, Any]) -> str | None:
     changes = "with uncommitted changes" if code["tree_clean"] is False else "clean"
     return (f"note: the evac2d code that runs is in {code['path']} (commit {commit}, {changes}), not in the "
             f"recipe's repository; the card records both trees")
+
+
+def _repository_root(folder: Path) -> Path | None:
+    """The top folder of ``folder``'s repository, or None outside one / without git."""
+    top = _git(folder, "rev-parse", "--show-toplevel")
+    return Path(top.strip()).resolve() if top and top.strip() else None
 
 
 def _is_own(path: str, skipped: list[str]) -> bool:
