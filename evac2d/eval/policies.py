@@ -25,6 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from evac2d.engines.base import N_ACTIONS
+from evac2d.envs.observations import KINDS, local_size
 from evac2d.errors import PolicyError, first_line
 from evac2d.eval.guides import ScriptedGuide, ShepherdGuide
 
@@ -76,7 +77,7 @@ class SB3Policy:
         if getattr(expected, "shape", None) != getattr(space, "shape", None):
             raise ValueError(f"policy {self.name} expects observations of shape {expected.shape}, the scenario "
                              f"gives {space.shape}: choose the observation kind it was trained with "
-                             "(--set observation=\"paper\" or \"continuous\")")
+                             f"({observation_hint(expected.shape)})")
 
     def act(self, observation: np.ndarray, robot: int, engine: Any) -> int:
         if self._greedy is not None:
@@ -89,6 +90,23 @@ class SB3Policy:
             observation = self.normalizer.normalize_obs(observation)
         action, _ = self.model.predict(observation, deterministic=self.deterministic)
         return int(action)
+
+
+def observation_hint(shape: tuple[int, ...]) -> str:
+    """The scenario settings whose observations have ``shape``, as ``--set`` options (for error messages).
+
+    A 2-D shape is the ``paper`` (or ``paper_ego``) grid of a map that size; a
+    vector is the ``local`` observation of the window whose length it is, and
+    otherwise the physics mode's ``continuous`` vector.
+    """
+    if len(shape) == 2:
+        return f'--set observation="paper" or "paper_ego", on a map of {shape[0]} x {shape[1]} cells'
+    if len(shape) == 1:
+        for window in range(1, 200):
+            if local_size(window) == shape[0]:
+                return f'--set observation="local" --set window={window}'
+        return '--set observation="continuous", in the physics mode'
+    return f"valid kinds: {', '.join(KINDS)}"
 
 
 def _greedy_network(model: Any) -> Callable[[Any], Any] | None:

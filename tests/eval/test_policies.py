@@ -86,8 +86,14 @@ def test_policy_observation_mismatch_is_a_clear_error():
     from evac2d.eval.evaluate import make_eval_env, run_episode
 
     env = make_eval_env(ScenarioConfig(observation="local"), "grid")
-    with pytest.raises(ValueError, match=r"expects observations of shape \(20, 20\), the scenario gives"):
+    with pytest.raises(ValueError, match=r"expects observations of shape \(20, 20\), the scenario gives.*"
+                       r'observation="paper" or "paper_ego", on a map of 20 x 20 cells'):
         run_episode(env, load_policy(path), seed=0)
+    # the hint names the kind and window that fit the policy, here the shipped guide's local window
+    guide = shipped_policy_path("evacuate_grid")
+    assert guide is not None, "the shipped evacuation guide is missing from policies/"
+    with pytest.raises(ValueError, match=r'the scenario gives \(20, 20\).*observation="local" --set window=15'):
+        run_episode(make_eval_env(ScenarioConfig(), "grid"), load_policy(guide), seed=0)
 
 
 @pytest.mark.parametrize("algorithm", ["PPO", "DQN", "A2C"])
