@@ -180,7 +180,7 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
 
     Unless ``--set observation=...`` names a kind, a learned policy whose
     observations are ``local`` vectors of the scenario's window runs with
-    ``observation = "local"``, and one trained on the ``paper_ego`` grid
+    ``observation = "local"`` (and ``compass`` as the vector's length says), and one trained on the ``paper_ego`` grid
     (values up to :data:`~evac2d.envs.observations.EGO`) with
     ``"paper_ego"``; every other policy runs with the scenario as given.
     """
@@ -189,14 +189,16 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
     policy = _load_policy(spec)
     space = getattr(getattr(policy, "model", None), "observation_space", None)
     named = any(item.partition("=")[0].strip() == "observation" for item in (getattr(args, "set", None) or []))
-    kind = None
+    chosen: dict[str, Any] = {}
     if space is not None and not named:
         if tuple(space.shape) == (local_size(config.window),):
-            kind = "local"
+            chosen = {"observation": "local", "compass": False}
+        elif tuple(space.shape) == (local_size(config.window, True),):
+            chosen = {"observation": "local", "compass": True}
         elif len(space.shape) == 2 and float(space.high.max()) == EGO:
-            kind = "paper_ego"
-    if kind is not None and config.observation != kind:
-        config = ScenarioConfig.from_dict({"observation": kind}, base=config)
+            chosen = {"observation": "paper_ego"}
+    if any(getattr(config, key) != value for key, value in chosen.items()):
+        config = ScenarioConfig.from_dict(chosen, base=config)
     _check_policy_fits(policy, config, modes)
     return policy, config
 

@@ -254,6 +254,8 @@ class ScenarioConfig:
             team reward of :class:`EvacuationRewards`).
         evacuation: Weights of the ``evacuate`` objective's reward.
         window: Side in cells of the ``local`` observation's window (odd).
+        compass: Append to the ``local`` observation the directions of the moves down its
+            ``needy_distance`` and ``exit_distance`` planes (4 numbers; ``local`` only).
         map_seeds: ``[first, last)`` generator seeds of ``map = "generated"``;
             each episode draws one seed from the range.
         time_limit_s: Physics mode: truncate after this much simulated time
@@ -281,6 +283,7 @@ class ScenarioConfig:
     objective: str = "paper"
     evacuation: EvacuationRewards = field(default_factory=EvacuationRewards)
     window: int = 15
+    compass: bool = False
     map_seeds: tuple[int, int] = (0, 1000)
     time_limit_s: float = 0.0
     generator: GeneratorParams = field(default_factory=GeneratorParams)
@@ -318,6 +321,11 @@ class ScenarioConfig:
                  "a table of evacuation reward weights")
         _require(_is_int(self.window) and 5 <= self.window <= 63 and self.window % 2 == 1, "window", self.window,
                  "an odd integer in [5, 63] (cells)")
+        _require(isinstance(self.compass, (bool, np.bool_)), "compass", self.compass, "true or false")
+        if self.compass and self.observation != "local":
+            raise ConfigError(f"invalid value for 'compass': true, but the compass belongs to the 'local' "
+                              f"observation and the observation is {self.observation!r}; valid: "
+                              "observation = 'local', or compass = false")
         seeds = self.map_seeds
         if isinstance(seeds, (list, tuple, np.ndarray)):
             object.__setattr__(self, "map_seeds", seeds := tuple(_plain_number(v) for v in seeds))

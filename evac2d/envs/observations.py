@@ -63,6 +63,14 @@ observer's position over the map's width and height (its centre, in [0, 1]),
 and its heading (the unit direction ``(x, y)`` of its last move, zero after
 standing still; the only entries in [-1, 1], all others are in [0, 1]).
 
+With ``compass = true`` (a scenario field) the :data:`COMPASS_GLOBALS` follow:
+the unit direction ``(x, y)`` of the move (of 8, from the observer's cell)
+to the neighbour where ``needy_distance`` is lowest, then the same for
+``exit_distance``, each zero where no neighbour is lower (nobody needy, or
+the observer on the nearest cell already). They read the slopes of the two
+distance planes at the centre, where one move changes a plane by only
+``1 / (2 * scale)`` or ``1 / scale``, as a direction, in [-1, 1].
+
 In the physics mode the planes are a raster of the continuous state: a body
 is in cell ``floor(position / cell_size)`` and the window is centred on the
 cell holding the observer's centre (cell-aligned, no bilinear weights), the
@@ -84,11 +92,13 @@ observation and next observation), against 400 B for ``paper``.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
+from evac2d.actions import ACTION_OFFSETS, STAY
 from evac2d.engines.base import EXIT, HUMAN, ROBOT, WALL, Engine
 from evac2d.geometry import cells_of_points, exit_distance_field, exit_view, move_distance_field
 from evac2d.maps import GridMap
@@ -105,6 +115,8 @@ LOCAL_CHANNELS = ("wall", "exit", "human", "robot", "exit_distance", "needy_dist
 """The planes of the ``local`` observation, in order."""
 LOCAL_GLOBALS = ("humans_inside", "time_used", "needy", "followers", "x", "y", "heading_x", "heading_y")
 """The global numbers after the planes of the ``local`` observation, in order."""
+COMPASS_GLOBALS = ("needy_x", "needy_y", "exit_x", "exit_y")
+"""The global numbers appended with ``compass = true``, in order."""
 _PLANE_CODES = np.array([WALL, EXIT, HUMAN, ROBOT], dtype=np.uint8).reshape(4, 1, 1)
 """The cell code behind each of the first four planes (grid mode: the planes are the code grid)."""
 
@@ -122,15 +134,26 @@ def paper_ego_space(shape: tuple[int, int]) -> spaces.Box:
     return spaces.Box(low=0, high=EGO, shape=shape, dtype=np.uint8)
 
 
-def local_size(window: int) -> int:
-    """Length of the ``local`` observation vector for a ``window`` x ``window`` window."""
-    return len(LOCAL_CHANNELS) * window * window + len(LOCAL_GLOBALS)
+def local_size(window: int, compass: bool = False) -> int:
+    """Length of the ``local`` observation vector for a ``window`` x ``window`` window (and the compass)."""
+    return len(LOCAL_CHANNELS) * window * window + len(LOCAL_GLOBALS) + (len(COMPASS_GLOBALS) if compass else 0)
 
 
-def local_space(window: int) -> spaces.Box:
-    """The ``local`` observation space: float32, [0, 1] except the heading's [-1, 1]."""
-    low = np.zeros(local_size(window), dtype=np.float32)
-    low[-2:] = -1.0
+def local_layout(size: int) -> tuple[int, bool] | None:
+    """``(window, compass)`` of a ``local`` observation vector of ``size`` entries, or None if none has it."""
+    for compass in (False, True):
+        n_planes = size - local_size(0, compass)
+        window = math.isqrt(max(n_planes // len(LOCAL_CHANNELS), 0))
+        if n_planes > 0 and window % 2 == 1 and len(LOCAL_CHANNELS) * window * window == n_planes:
+            return window, compass
+    return None
+
+
+def local_space(window: int, compass: bool = False) -> spaces.Box:
+    """The ``local`` observation space: float32, [0, 1] except the heading's and the compass's [-1, 1]."""
+    low = np.zeros(local_size(window, compass), dtype=np.float32)
+    first_signed = len(LOCAL_CHANNELS) * window * window + LOCAL_GLOBALS.index("heading_x")
+    low[first_signed:] = -1.0
     return spaces.Box(low=low, high=np.ones_like(low), dtype=np.float32)
 
 
@@ -138,21 +161,21 @@ def split_local(obs: Any, window: int) -> tuple[Any, Any]:
     """Split ``local`` observations into planes and globals.
 
     Args:
-        obs: ``(..., local_size(window))`` numpy array or torch tensor.
+        obs: ``(..., local_size(window, compass))`` numpy array or torch tensor, with or without the compass.
         window: The window side the observations were built with.
 
     Returns:
-        ``(planes (..., len(LOCAL_CHANNELS), window, window), globals (..., len(LOCAL_GLOBALS)))``, views
-        where possible.
+        ``(planes (..., len(LOCAL_CHANNELS), window, window), globals (..., n))``, views where possible;
+        ``n`` is ``len(LOCAL_GLOBALS)``, plus ``len(COMPASS_GLOBALS)`` with the compass.
 
     Raises:
-        ValueError: The last dimension is not ``local_size(window)``.
+        ValueError: The last dimension is neither ``local_size(window)`` nor ``local_size(window, True)``.
     """
-    size = local_size(window)
-    if obs.shape[-1] != size:
-        raise ValueError(f"obs must end in a dimension of local_size(window={window}) = {size}, "
-                         f"got shape {tuple(obs.shape)}")
-    n_planes = size - len(LOCAL_GLOBALS)
+    sizes = (local_size(window), local_size(window, True))
+    if obs.shape[-1] not in sizes:
+        raise ValueError(f"obs must end in a dimension of local_size(window={window}) = {sizes[0]} "
+                         f"(with the compass {sizes[1]}), got shape {tuple(obs.shape)}")
+    n_planes = len(LOCAL_CHANNELS) * window * window
     lead = tuple(obs.shape[:-1])
     return obs[..., :n_planes].reshape(*lead, len(LOCAL_CHANNELS), window, window), obs[..., n_planes:]
 
@@ -180,7 +203,7 @@ def observation_space(kind: str, engine: Engine) -> spaces.Space:
     if kind == "paper_ego":
         return paper_ego_space(engine.grid_map.shape)
     if kind == "local":
-        return local_space(engine.config.window)
+        return local_space(engine.config.window, engine.config.compass)
     if kind == "continuous" and engine.mode == "physics":
         return continuous_space()
     if kind not in KINDS:
@@ -275,8 +298,9 @@ class LocalObserver:
         self.engine = engine
         self.window = int(engine.config.window)
         self.half = self.window // 2
-        self.size = local_size(self.window)
-        self._n_planes = self.size - len(LOCAL_GLOBALS)
+        self.compass = bool(engine.config.compass)
+        self.size = local_size(self.window, self.compass)
+        self._n_planes = len(LOCAL_CHANNELS) * self.window * self.window
         self._map: GridMap | None = None
         self._layers = np.zeros((0, 0, 0), dtype=np.float32)
         self._padded_codes = np.zeros((0, 0), dtype=np.uint8)
@@ -385,7 +409,25 @@ class LocalObserver:
             g[3] = int(following.sum()) / n_humans
         g[1] = engine.clock.fraction_used
         g[6:8] = engine.robot_heading[robot]
+        if self.compass:
+            g[8:10] = downhill(planes[5], h)
+            g[10:12] = downhill(planes[4], h)
         return out
+
+
+def downhill(plane: np.ndarray, centre: int) -> tuple[float, float]:
+    """Unit direction ``(x, y)`` from ``plane[centre, centre]`` to its lowest lower neighbour, or ``(0, 0)``.
+
+    The 8 neighbours in :data:`~evac2d.actions.ACTION_OFFSETS` order, the first
+    of equal values wins; ``x`` runs along the columns, ``y`` down the rows.
+    """
+    best, best_value = (0, 0), float(plane[centre, centre]) - 1e-6
+    for dr, dc in ACTION_OFFSETS[:STAY]:
+        value = float(plane[centre + dr, centre + dc])
+        if value < best_value:
+            best, best_value = (dr, dc), value
+    norm = math.hypot(*best)
+    return (best[1] / norm, best[0] / norm) if norm else (0.0, 0.0)
 
 
 # ------------------------------------------------------------- continuous

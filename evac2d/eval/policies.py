@@ -25,7 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from evac2d.engines.base import N_ACTIONS
-from evac2d.envs.observations import KINDS, local_size
+from evac2d.envs.observations import KINDS, local_layout
 from evac2d.errors import PolicyError, first_line
 from evac2d.eval.guides import ScriptedGuide, ShepherdGuide
 
@@ -102,9 +102,9 @@ def observation_hint(shape: tuple[int, ...]) -> str:
     if len(shape) == 2:
         return f'--set observation="paper" or "paper_ego", on a map of {shape[0]} x {shape[1]} cells'
     if len(shape) == 1:
-        for window in range(1, 200):
-            if local_size(window) == shape[0]:
-                return f'--set observation="local" --set window={window}'
+        layout = local_layout(shape[0])
+        if layout is not None:
+            return f'--set observation="local" --set window={layout[0]}' + (" --set compass=true" if layout[1] else "")
         return '--set observation="continuous", in the physics mode'
     return f"valid kinds: {', '.join(KINDS)}"
 

@@ -26,14 +26,12 @@ sample (two strided 3 x 3 convolutions).
 
 from __future__ import annotations
 
-import math
-
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from evac2d.envs.observations import LOCAL_CHANNELS, LOCAL_GLOBALS, split_local
+from evac2d.envs.observations import LOCAL_CHANNELS, local_layout, split_local
 
 
 def window_of(space: spaces.Box) -> int:
@@ -45,12 +43,11 @@ def window_of(space: spaces.Box) -> int:
     if len(space.shape) != 1:
         raise ValueError(f"LocalCnn needs the flat 'local' observation, got a space of shape {space.shape}; "
                          "valid: observation = 'local'")
-    n_planes = space.shape[0] - len(LOCAL_GLOBALS)
-    window = math.isqrt(max(n_planes // len(LOCAL_CHANNELS), 0))
-    if n_planes <= 0 or len(LOCAL_CHANNELS) * window * window != n_planes:
+    layout = local_layout(space.shape[0])
+    if layout is None:
         raise ValueError(f"LocalCnn needs the flat 'local' observation, got a vector of {space.shape[0]} entries; "
                          "valid: observation = 'local'")
-    return window
+    return layout[0]
 
 
 class LocalCnn(BaseFeaturesExtractor):
@@ -78,7 +75,8 @@ class LocalCnn(BaseFeaturesExtractor):
         )
         with torch.no_grad():
             n_flat = self.cnn(torch.zeros(1, len(LOCAL_CHANNELS), self.window, self.window)).shape[1]
-        self.linear = nn.Sequential(nn.Linear(n_flat + len(LOCAL_GLOBALS), features_dim), nn.ReLU())
+        n_globals = observation_space.shape[0] - len(LOCAL_CHANNELS) * self.window * self.window
+        self.linear = nn.Sequential(nn.Linear(n_flat + n_globals, features_dim), nn.ReLU())
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         planes, globals_ = split_local(observations, self.window)

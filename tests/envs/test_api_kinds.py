@@ -56,7 +56,9 @@ def test_render_test(mode, observation):
 
 EVACUATE_CASES = [("grid", "local", {}), ("physics", "local", {}), ("grid", "paper_ego", {}),
                   ("grid", "local", {"map": "generated", "map_seeds": [0, 50]}),
-                  ("physics", "local", {"map": "generated", "map_seeds": [0, 50]})]
+                  ("physics", "local", {"map": "generated", "map_seeds": [0, 50]}),
+                  ("grid", "local", {"map": "generated", "map_seeds": [0, 50], "compass": True}),
+                  ("physics", "local", {"compass": True})]
 
 
 @pytest.mark.parametrize(("mode", "observation", "extra"), EVACUATE_CASES)

@@ -6,15 +6,17 @@ import numpy as np
 import pytest
 
 from evac2d.actions import STAY
-from evac2d.config import ScenarioConfig
+from evac2d.config import ConfigError, ScenarioConfig
 from evac2d.engines.base import HUMAN, ROBOT
 from evac2d.engines.grid import GridEngine
 from evac2d.engines.physics import PhysicsEngine
 from evac2d.envs.observations import (
+    COMPASS_GLOBALS,
     EGO,
     LOCAL_CHANNELS,
     LOCAL_GLOBALS,
     LocalObserver,
+    local_layout,
     local_size,
     local_space,
     make_observer,
@@ -39,10 +41,10 @@ ROOM = [
 
 
 def grid_engine(rows: list[str], robot_cells, human_cells, window: int = 5, max_cycles: int = 100,
-                random_move_prob: float = 0.25, vision: float = 7.0) -> GridEngine:
+                random_move_prob: float = 0.25, vision: float = 7.0, compass: bool = False) -> GridEngine:
     config = ScenarioConfig(n_robots=len(robot_cells), n_humans=len(human_cells), window=window,
                             max_cycles=max_cycles, observation="local", random_move_prob=random_move_prob,
-                            vision=vision)
+                            vision=vision, compass=compass)
     engine = GridEngine(config, grid_map=make_map(rows))
     engine.reset(np.random.default_rng(0), robot_cells=robot_cells, human_cells=human_cells)
     return engine
@@ -107,6 +109,68 @@ def test_needy_distance_and_follower_planes_after_a_round():
     assert not other[FOLLOWER_P].any() and g1[LOCAL_GLOBALS.index("followers")] == 0.0
     # robot 1's window (rows -1..3, cols -1..3) is far from the needy human: the plane still slopes toward it
     assert other[NEEDY_P][2, 4] < other[NEEDY_P][2, 2] < 1.0
+
+
+def test_compass_points_down_the_needy_and_exit_planes():
+    # robot 0 at (1, 5); the human at (5, 7) is needy (see above), the one at (2, 2) sees the door
+    engine = grid_engine(ROOM, robot_cells=[(1, 5), (4, 1)], human_cells=[(5, 7), (2, 2)], compass=True)
+    obs = LocalObserver(engine)(0)
+    assert obs.shape == (local_size(5, compass=True),) == (local_size(5) + len(COMPASS_GLOBALS),)
+    assert local_space(5, compass=True).contains(obs)
+    assert local_layout(obs.shape[0]) == (5, True) and local_layout(local_size(5)) == (5, False)
+    planes, g = split_local(obs, 5)
+    assert g.shape == (len(LOCAL_GLOBALS) + len(COMPASS_GLOBALS),)
+    compass = dict(zip(COMPASS_GLOBALS, g[len(LOCAL_GLOBALS):].tolist()))
+    # needy: (2, 4), (2, 5) and (2, 6) are all 3 moves from (5, 7), one less than (1, 5): the first of the
+    # actions' order wins, DOWN_RIGHT; x along the columns, y down the rows
+    assert (compass["needy_x"], compass["needy_y"]) == pytest.approx((2 ** -0.5, 2 ** -0.5))
+    # exit: (2, 4) and (1, 4) are 2 moves from the door (0, 2), (1, 5) is 3: DOWN_LEFT comes before LEFT
+    assert (compass["exit_x"], compass["exit_y"]) == pytest.approx((-(2 ** -0.5), 2 ** -0.5))
+    # the same planes as without the compass: it only appends
+    plain = grid_engine(ROOM, robot_cells=[(1, 5), (4, 1)], human_cells=[(5, 7), (2, 2)])
+    assert np.array_equal(LocalObserver(plain)(0), obs[: local_size(5)])
+    # robot 1 at (4, 1), 6 moves from the needy human: UP_RIGHT (3, 2) is the first at 5; UP (3, 1) is 3 moves
+    # from the door, one less than (4, 1)
+    _, g1 = split_local(LocalObserver(engine)(1), 5)
+    assert g1[len(LOCAL_GLOBALS):].tolist() == pytest.approx([2 ** -0.5, -(2 ** -0.5), 0.0, -1.0])
+
+
+def test_compass_is_zero_where_nothing_is_downhill():
+    # nobody needy (the only human sees the door), and the robot stands on the cell next to the door
+    engine = grid_engine(ROOM, robot_cells=[(1, 1)], human_cells=[(2, 2)], compass=True)
+    _, g = split_local(LocalObserver(engine)(0), 5)
+    assert g[len(LOCAL_GLOBALS):].tolist()[:2] == [0.0, 0.0]
+    assert g[len(LOCAL_GLOBALS):].tolist()[2:] == pytest.approx([0.0, -1.0])   # UP onto the door (0, 1)
+
+
+
+def test_physics_compass_points_to_the_lowest_neighbour_of_the_planes():
+    env = physics_parallel_env(observation="local", compass=True, window=7, n_humans=25, objective="evacuate")
+    env.reset(seed=2)
+    rng = np.random.default_rng(0)
+    checked = 0
+    for _ in range(6):
+        env.step({a: int(rng.integers(8)) for a in env.agents})
+        for agent in env.agents:
+            planes, g = split_local(env._observe(agent), 7)
+            for plane, (x, y) in ((planes[NEEDY_P], g[8:10]), (planes[DIST_P], g[10:12])):
+                lower = [(plane[3 + dr, 3 + dc], (dr, dc)) for dr in (-1, 0, 1) for dc in (-1, 0, 1)
+                         if (dr, dc) != (0, 0) and plane[3 + dr, 3 + dc] < plane[3, 3]]
+                if not lower:
+                    assert (x, y) == (0.0, 0.0)
+                    continue
+                dr, dc = int(np.sign(y).item()) if abs(y) > 1e-6 else 0, int(np.sign(x).item()) if abs(x) > 1e-6 else 0
+                assert plane[3 + dr, 3 + dc] == min(value for value, _ in lower)
+                assert np.hypot(x, y) == pytest.approx(1.0)
+                checked += 1
+    assert checked > 10
+
+
+def test_compass_needs_the_local_observation():
+    with pytest.raises(ConfigError, match=r"'compass'.*observation is 'paper'; valid: observation = 'local'"):
+        ScenarioConfig(compass=True)
+    with pytest.raises(ConfigError, match=r"'compass': 1; valid: true or false"):
+        ScenarioConfig(observation="local", compass=1)
 
 
 def test_local_window_in_the_middle_and_after_moves():

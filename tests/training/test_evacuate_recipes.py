@@ -44,13 +44,20 @@ def test_shipped_recipe_shape(name: str) -> None:
     assert all(d["map_seeds"] == list(s.map_seeds) for d, s in zip(recipe.to_dict()["scenarios"], scenarios))
 
 
-def _small_copy(name: str, folder: Path, total_steps: int = 2000) -> Path:
-    """The shipped recipe with few steps, a tiny pretrain on the scripted guide and small networks."""
+def _small_copy(name: str, folder: Path, total_steps: int = 2000, compass: bool | None = None) -> Path:
+    """The shipped recipe with few steps, a tiny pretrain on the scripted guide and small networks.
+
+    ``compass`` (when given) sets the ``local`` observation's compass of the recipe's ``[scenario]``.
+    """
     text = (POLICIES / f"{name}.toml").read_text(encoding="utf-8")
     lines = []
     for line in text.splitlines():
         key = line.split("=")[0].strip()
-        if key == "total_steps":
+        if key == "compass" and compass is not None:
+            continue
+        if key == "[scenario]" and compass is not None:
+            line += f"\ncompass = {str(compass).lower()}"
+        elif key == "total_steps":
             line = f"total_steps = {total_steps}"
         elif key in ("checkpoint_interval",):
             line = f"{key} = 1000"
@@ -119,9 +126,30 @@ def test_held_out_evaluation_on_generated_buildings_via_the_cli(tmp_path: Path) 
     assert named.returncode == 2 and "expects observations of shape" in named.stderr  # a kind named is kept
 
 
-def _small_policy(folder: Path) -> Path:
-    run_training(_small_copy("evacuate_grid", folder, total_steps=600), progress_bar=False)
+def _small_policy(folder: Path, compass: bool | None = None) -> Path:
+    run_training(_small_copy("evacuate_grid", folder, total_steps=600, compass=compass), progress_bar=False)
     return folder / "evacuate_grid.zip"
+
+
+@pytest.mark.parametrize("compass", [False, True])
+def test_the_cli_gives_the_scenario_the_policys_compass(tmp_path: Path, compass: bool) -> None:
+    policy = _small_policy(tmp_path, compass=compass)
+    card = json.loads((tmp_path / "evacuate_grid.json").read_text())
+    assert [s["compass"] for s in card["recipe"]["scenarios"]] == [compass] * len(card["recipe"]["scenarios"])
+    out = subprocess.run(
+        [sys.executable, "-m", "evac2d.cli", "evaluate", "--policy", str(policy), "--scenario", "layout_2",
+         "--set", "objective=evacuate", "--set", "max_cycles=60", "--episodes", "1", "--json", "--quiet"],
+        capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert summary.get("metrics", summary)["evacuated_pct"]["n"] == 1
+    # the other compass setting named on the command line is one clear line naming the setting that fits
+    other = subprocess.run(
+        [sys.executable, "-m", "evac2d.cli", "evaluate", "--policy", str(policy), "--scenario", "layout_2",
+         "--set", "observation=local", "--set", f"compass={str(not compass).lower()}", "--episodes", "1",
+         "--quiet"], capture_output=True, text=True, cwd=ROOT)
+    assert other.returncode == 2 and "expects observations of shape" in other.stderr
+    assert ("--set compass=true" in other.stderr) is compass
 
 
 def test_held_out_map_is_of_an_untrained_size() -> None:

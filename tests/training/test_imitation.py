@@ -110,6 +110,13 @@ def test_cloning_fits_the_demonstrator() -> None:
 
 def test_local_cnn_reads_the_window_from_the_space() -> None:
     assert window_of(local_space(15)) == 15
+    assert window_of(local_space(15, compass=True)) == 15
+    import torch
+
+    from evac2d.training.extractors import LocalCnn
+
+    cnn = LocalCnn(local_space(9, compass=True), features_dim=32)  # the compass joins the globals
+    assert cnn(torch.zeros(2, local_space(9, compass=True).shape[0])).shape == (2, 32)
     with pytest.raises(ValueError, match="local"):
         window_of(local_space(15).__class__(0, 1, (100,)))
 
