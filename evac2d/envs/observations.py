@@ -61,7 +61,8 @@ time of ``time_limit_s``, whichever is further, in [0, 1]), the needy humans
 and the observer's followers as fractions of all humans, the
 observer's position over the map's width and height (its centre, in [0, 1]),
 and its heading (the unit direction ``(x, y)`` of its last move, zero after
-standing still; the only entries in [-1, 1], all others are in [0, 1]).
+standing still). The heading and the compass below are in [-1, 1], all
+other entries in [0, 1].
 
 With ``compass = true`` (a scenario field) the :data:`COMPASS_GLOBALS` follow:
 the unit direction ``(x, y)`` of the move (of 8, from the observer's cell)
