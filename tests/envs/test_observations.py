@@ -143,7 +143,6 @@ def test_compass_is_zero_where_nothing_is_downhill():
     assert g[len(LOCAL_GLOBALS):].tolist()[2:] == pytest.approx([0.0, -1.0])   # UP onto the door (0, 1)
 
 
-
 def test_physics_compass_points_to_the_lowest_neighbour_of_the_planes():
     env = physics_parallel_env(observation="local", compass=True, window=7, n_humans=25, objective="evacuate")
     env.reset(seed=2)
@@ -159,7 +158,7 @@ def test_physics_compass_points_to_the_lowest_neighbour_of_the_planes():
                 if not lower:
                     assert (x, y) == (0.0, 0.0)
                     continue
-                dr, dc = int(np.sign(y).item()) if abs(y) > 1e-6 else 0, int(np.sign(x).item()) if abs(x) > 1e-6 else 0
+                dr, dc = int(np.rint(y)), int(np.rint(x))               # 0.71 for a diagonal rounds to 1
                 assert plane[3 + dr, 3 + dc] == min(value for value, _ in lower)
                 assert np.hypot(x, y) == pytest.approx(1.0)
                 checked += 1

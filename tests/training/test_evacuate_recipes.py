@@ -132,7 +132,7 @@ def _small_policy(folder: Path, compass: bool | None = None) -> Path:
 
 
 @pytest.mark.parametrize("compass", [False, True])
-def test_the_cli_gives_the_scenario_the_policys_compass(tmp_path: Path, compass: bool) -> None:
+def test_the_cli_reads_the_compass_from_the_policy(tmp_path: Path, compass: bool) -> None:
     policy = _small_policy(tmp_path, compass=compass)
     card = json.loads((tmp_path / "evacuate_grid.json").read_text())
     assert [s["compass"] for s in card["recipe"]["scenarios"]] == [compass] * len(card["recipe"]["scenarios"])
