@@ -184,17 +184,16 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
     (values up to :data:`~evac2d.envs.observations.EGO`) with
     ``"paper_ego"``; every other policy runs with the scenario as given.
     """
-    from evac2d.envs.observations import EGO, local_size
+    from evac2d.envs.observations import EGO, local_layout
 
     policy = _load_policy(spec)
     space = getattr(getattr(policy, "model", None), "observation_space", None)
     named = any(item.partition("=")[0].strip() == "observation" for item in (getattr(args, "set", None) or []))
     chosen: dict[str, Any] = {}
     if space is not None and not named:
-        if tuple(space.shape) == (local_size(config.window),):
-            chosen = {"observation": "local", "compass": False}
-        elif tuple(space.shape) == (local_size(config.window, True),):
-            chosen = {"observation": "local", "compass": True}
+        layout = local_layout(space.shape[0]) if len(space.shape) == 1 else None
+        if layout is not None and layout[0] == config.window:
+            chosen = {"observation": "local", "compass": layout[1]}
         elif len(space.shape) == 2 and float(space.high.max()) == EGO:
             chosen = {"observation": "paper_ego"}
     if any(getattr(config, key) != value for key, value in chosen.items()):

@@ -135,9 +135,14 @@ def paper_ego_space(shape: tuple[int, int]) -> spaces.Box:
     return spaces.Box(low=0, high=EGO, shape=shape, dtype=np.uint8)
 
 
+def local_planes_size(window: int) -> int:
+    """Entries of the ``local`` planes (before the globals) for a ``window`` x ``window`` window."""
+    return len(LOCAL_CHANNELS) * window * window
+
+
 def local_size(window: int, compass: bool = False) -> int:
     """Length of the ``local`` observation vector for a ``window`` x ``window`` window (and the compass)."""
-    return len(LOCAL_CHANNELS) * window * window + len(LOCAL_GLOBALS) + (len(COMPASS_GLOBALS) if compass else 0)
+    return local_planes_size(window) + len(LOCAL_GLOBALS) + (len(COMPASS_GLOBALS) if compass else 0)
 
 
 def local_layout(size: int) -> tuple[int, bool] | None:
@@ -145,7 +150,7 @@ def local_layout(size: int) -> tuple[int, bool] | None:
     for compass in (False, True):
         n_planes = size - local_size(0, compass)
         window = math.isqrt(max(n_planes // len(LOCAL_CHANNELS), 0))
-        if n_planes > 0 and window % 2 == 1 and len(LOCAL_CHANNELS) * window * window == n_planes:
+        if n_planes > 0 and window % 2 == 1 and local_planes_size(window) == n_planes:
             return window, compass
     return None
 
@@ -153,7 +158,7 @@ def local_layout(size: int) -> tuple[int, bool] | None:
 def local_space(window: int, compass: bool = False) -> spaces.Box:
     """The ``local`` observation space: float32, [0, 1] except the heading's and the compass's [-1, 1]."""
     low = np.zeros(local_size(window, compass), dtype=np.float32)
-    first_signed = len(LOCAL_CHANNELS) * window * window + LOCAL_GLOBALS.index("heading_x")
+    first_signed = local_planes_size(window) + LOCAL_GLOBALS.index("heading_x")
     low[first_signed:] = -1.0
     return spaces.Box(low=low, high=np.ones_like(low), dtype=np.float32)
 
@@ -176,7 +181,7 @@ def split_local(obs: Any, window: int) -> tuple[Any, Any]:
     if obs.shape[-1] not in sizes:
         raise ValueError(f"obs must end in a dimension of local_size(window={window}) = {sizes[0]} "
                          f"(with the compass {sizes[1]}), got shape {tuple(obs.shape)}")
-    n_planes = len(LOCAL_CHANNELS) * window * window
+    n_planes = local_planes_size(window)
     lead = tuple(obs.shape[:-1])
     return obs[..., :n_planes].reshape(*lead, len(LOCAL_CHANNELS), window, window), obs[..., n_planes:]
 
@@ -301,7 +306,7 @@ class LocalObserver:
         self.half = self.window // 2
         self.compass = bool(engine.config.compass)
         self.size = local_size(self.window, self.compass)
-        self._n_planes = len(LOCAL_CHANNELS) * self.window * self.window
+        self._n_planes = local_planes_size(self.window)
         self._map: GridMap | None = None
         self._layers = np.zeros((0, 0, 0), dtype=np.float32)
         self._padded_codes = np.zeros((0, 0), dtype=np.uint8)

@@ -7,9 +7,10 @@
   (``git status --porcelain``), taken when the run starts, before the run
   writes anything. The run's own outputs (``NAME.zip``, ``NAME.json``,
   ``NAME.run*``) do not count: an earlier run's results are not code.
-* :func:`source_state`: that of the recipe's tree and, when the evac2d
-  package that runs lives in another repository (a worktree run without
-  ``PYTHONPATH`` imports the editable install's tree), that one's too.
+* :func:`source_state` (:func:`recipe_source_state` for a run): that of
+  the recipe's tree and, when the evac2d package that runs lives in another
+  repository (a worktree run without ``PYTHONPATH`` imports the editable
+  install's tree), that one's too.
 * :func:`library_versions`.
 """
 
@@ -178,6 +179,16 @@ def code_note(state: dict[str, Any]) -> str | None:
     changes = "with uncommitted changes" if code["tree_clean"] is False else "clean"
     return (f"note: the evac2d code that runs is in {code['path']} (commit {commit}, {changes}), not in the "
             f"recipe's repository; the card records both trees")
+
+
+def recipe_source_state(recipe: TrainingRecipe, own_outputs: Sequence[Path] = ()) -> dict[str, Any]:
+    """:func:`source_state` of a run of ``recipe`` (its file's folder, else the working folder), taken before
+    the run writes anything; prints :func:`code_note`'s line when the code is another repository's."""
+    state = source_state(recipe.source.parent if recipe.source else Path.cwd(), own_outputs)
+    note = code_note(state)
+    if note:
+        print(note)
+    return state
 
 
 def _repository_root(folder: Path) -> Path | None:

@@ -31,7 +31,7 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from evac2d.envs.observations import LOCAL_CHANNELS, local_layout, split_local
+from evac2d.envs.observations import LOCAL_CHANNELS, local_layout, local_planes_size, split_local
 
 
 def window_of(space: spaces.Box) -> int:
@@ -75,7 +75,7 @@ class LocalCnn(BaseFeaturesExtractor):
         )
         with torch.no_grad():
             n_flat = self.cnn(torch.zeros(1, len(LOCAL_CHANNELS), self.window, self.window)).shape[1]
-        n_globals = observation_space.shape[0] - len(LOCAL_CHANNELS) * self.window * self.window
+        n_globals = observation_space.shape[0] - local_planes_size(self.window)
         self.linear = nn.Sequential(nn.Linear(n_flat + n_globals, features_dim), nn.ReLU())
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:

@@ -55,7 +55,7 @@ from evac2d.atomic import atomic_output
 from evac2d.config import ConfigError
 from evac2d.errors import first_line
 from evac2d.eval.policies import RLLIB_MODULE_ID
-from evac2d.training.card import code_note, final_evaluation, json_safe, library_versions, source_state
+from evac2d.training.card import final_evaluation, json_safe, library_versions, recipe_source_state
 from evac2d.training.recipe import TrainingRecipe
 from evac2d.training.rllib_settings import MODEL_KEYS
 from evac2d.training.runs import (
@@ -275,11 +275,7 @@ def train_rllib(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False, o
         raise ValueError("resume and overwrite exclude each other: --resume continues the earlier run, "
                          "--overwrite moves it aside and starts again")
     policy_path = policy_folder(paths)
-    source_tree = source_state(recipe.source.parent if recipe.source else Path.cwd(),
-                               own_outputs=(policy_path, paths.card, paths.run))
-    note = code_note(source_tree)  # the code that runs is another repository's
-    if note:
-        print(note)
+    source_tree = recipe_source_state(recipe, own_outputs=(policy_path, paths.card, paths.run))
     earlier = False if resume else check_fresh_run(paths, overwrite)
     resumed_from, checkpoint = 0, None
     if resume:

@@ -65,7 +65,7 @@ from evac2d.training.callbacks import (
     latest_checkpoint,
     save_checkpoint,
 )
-from evac2d.training.card import code_note, final_evaluation, json_safe, library_versions, source_state
+from evac2d.training.card import final_evaluation, json_safe, library_versions, recipe_source_state
 from evac2d.training.hyperparameters import check_against_env
 from evac2d.training.recipe import TrainingRecipe, algorithm_class, load_recipe
 from evac2d.training.runs import (
@@ -256,11 +256,7 @@ def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
     if resume and overwrite:
         raise ValueError("resume and overwrite exclude each other: --resume continues the earlier run, "
                          "--overwrite moves it aside and starts again")
-    source_tree = source_state(recipe.source.parent if recipe.source else Path.cwd(),
-                               own_outputs=(paths.policy, paths.card, paths.run))  # before the run writes anything
-    note = code_note(source_tree)  # the code that runs is another repository's
-    if note:
-        print(note)
+    source_tree = recipe_source_state(recipe, own_outputs=(paths.policy, paths.card, paths.run))
     earlier = False if resume else check_fresh_run(paths, overwrite)
     if recipe.torch_threads:
         torch.set_num_threads(recipe.torch_threads)
