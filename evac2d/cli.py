@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from collections import Counter
 import json
 import sys
 import warnings
@@ -253,6 +254,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.add_argument("--save", default=None, type=_output_arg(), metavar="JSON",
                     help="also write the aggregate to this JSON file")
+    ev.add_argument("--why", action="store_true",
+                    help="also sort the truncated episodes by why people were left inside (evac2d.eval.strandings)")
 
     cmp = sub.add_parser("compare", help="evaluate one policy in the grid and physics modes, side by side")
     cmp.add_argument("--policy", default=None, type=_non_empty(POLICY_SPECS), help=POLICY_SPECS)
@@ -410,7 +413,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                                           [args.mode], args)
     if args.switch_to is not None:
         policy = SwitchingPolicy(policy, _checked_policy(args.switch_to, config, [args.mode]), args.switch_after)
-    episodes = evaluate(policy, config, args.mode, args.episodes, args.seed, progress=not args.quiet)
+    causes = None
+    if args.why:
+        from evac2d.eval.strandings import evaluate_strandings
+
+        episodes, causes = evaluate_strandings(policy, config, args.mode, args.episodes, args.seed,
+                                               progress=not args.quiet)
+    else:
+        episodes = evaluate(policy, config, args.mode, args.episodes, args.seed, progress=not args.quiet)
     summary = aggregate(episodes)
     if args.save:
         from evac2d.atomic import atomic_output
@@ -419,15 +429,22 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             tmp.write_text(json.dumps({"policy": policy.name, "mode": args.mode, "map": config.map,
                                        "metrics": _nan_to_none(summary)}, indent=1))
     if args.json:
+        if causes is not None:
+            summary = {**summary, "why": dict(Counter(c for c in causes if c is not None).most_common())}
         print(json.dumps(_nan_to_none(summary)))
     elif args.csv:
         names = list(episodes[0].as_dict())
-        print(",".join(["episode", "seed", *names]))
+        print(",".join(["episode", "seed", *names, *(["why"] if causes is not None else [])]))
         for k, e in enumerate(episodes):
-            print(",".join([str(k), str(args.seed + k), *(f"{v:g}" for v in e.as_dict().values())]))
+            why = [] if causes is None else [causes[k] or ""]
+            print(",".join([str(k), str(args.seed + k), *(f"{v:g}" for v in e.as_dict().values()), *why]))
     else:
         print(format_table(summary, f"{policy.name} on {config.map} ({args.mode}), {args.episodes} episodes, "
                                     f"seeds {args.seed}..{args.seed + args.episodes - 1}"))
+        if causes is not None:
+            from evac2d.eval.strandings import format_strandings
+
+            print(format_strandings(causes, args.seed))
     return 0
 
 
