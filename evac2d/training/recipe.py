@@ -160,6 +160,10 @@ class TrainingRecipe:
         pretrain: Behaviour cloning before RL (the ``[pretrain]`` table, see
             :mod:`evac2d.training.imitation`); None: RL only. Its ``seed`` defaults to
             the end of the training seeds.
+        init_policy: Path of a saved SB3 model (``.zip``, relative to the working directory) whose
+            weights the run starts from instead of random ones: fine-tuning a shipped policy with
+            other hyperparameters. Its network must fit the recipe's (observation and action
+            spaces, ``net_arch``); not with ``[pretrain]``. The card records its SHA-256 and commit.
         backend: ``"sb3"`` (Stable-Baselines3) or ``"rllib"`` (RLlib on Ray).
         rllib: The ``[rllib]`` table (:class:`~evac2d.training.rllib_settings.RLlibSettings`);
             set for ``backend = "rllib"`` only (defaults filled in).
@@ -183,6 +187,7 @@ class TrainingRecipe:
     eval_seed: int | None = None
     max_wall_time_s: float = 0.0
     pretrain: PretrainConfig | None = None
+    init_policy: str | None = None
     backend: str = "sb3"
     rllib: RLlibSettings | None = None
     source: Path | None = None
@@ -222,6 +227,11 @@ class TrainingRecipe:
                 and 0 <= self.max_wall_time_s < float("inf"), "max_wall_time_s",
                 "a number of seconds >= 0 (0: no limit)")
         require(self.pretrain is None or isinstance(self.pretrain, PretrainConfig), "pretrain", "a [pretrain] table")
+        require(self.init_policy is None or (isinstance(self.init_policy, str) and self.init_policy.endswith(".zip")
+                                             and Path(self.init_policy).is_file()),
+                "init_policy", "the path of a saved Stable-Baselines3 model (.zip) that exists")
+        require(self.init_policy is None or self.pretrain is None, "init_policy",
+                "no [pretrain] table with it (the run starts from the saved model's weights, not from a clone)")
         if self.pretrain is not None:
             require(self.algorithm in PRETRAIN_ALGORITHMS, "algorithm",
                     f"{' or '.join(repr(a) for a in PRETRAIN_ALGORITHMS)} with [pretrain] (behaviour cloning fits "
@@ -332,7 +342,7 @@ class TrainingRecipe:
 
 
 TOP_LEVEL_KEYS = ("algorithm", "backend", "checkpoint_interval", "eval_episodes", "eval_max_cycles", "eval_seed",
-                  "hyperparameters", "max_wall_time_s", "mode", "n_envs", "observation", "policy", "pretrain",
+                  "hyperparameters", "init_policy", "max_wall_time_s", "mode", "n_envs", "observation", "policy", "pretrain",
                   "rllib", "scenario", "scenarios", "seed", "torch_threads", "total_steps", "tuning_seeds")
 
 

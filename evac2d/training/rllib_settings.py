@@ -43,6 +43,7 @@ SB3_ONLY_KEYS = {
     "policy": "[hyperparameters] fcnet_hiddens / fcnet_activation (the model)",
     "scenarios": "one [scenario] (a mix of scenarios is not supported with backend = \"rllib\")",
     "pretrain": "nothing (behaviour cloning is Stable-Baselines3 only)",
+    "init_policy": "nothing (starting from a saved Stable-Baselines3 model is Stable-Baselines3 only)",
 }
 """Top-level recipe keys refused with ``backend = "rllib"``, and what to use instead."""
 

@@ -283,7 +283,10 @@ def _load_or_build(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv,
                    verbose: int) -> tuple[BaseAlgorithm, int]:
     """The model to train and the steps it has already (touches no file of the run)."""
     if not resume:
-        return build_model(recipe, env, verbose=verbose), 0
+        model = build_model(recipe, env, verbose=verbose)
+        if recipe.init_policy is not None:
+            load_initial_weights(model, Path(recipe.init_policy), _where(recipe))
+        return model, 0
     latest = latest_checkpoint(paths.checkpoints) if paths.checkpoints.is_dir() else None
     if latest is None:
         raise FileNotFoundError(f"cannot resume: no checkpoint in {paths.checkpoints}")
@@ -301,6 +304,47 @@ def _load_or_build(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv,
     return model, resumed_from
 
 
+def load_initial_weights(model: BaseAlgorithm, path: Path, where: str = "") -> None:
+    """Set ``model``'s weights to those of the saved SB3 model at ``path`` (the recipe's ``init_policy``).
+
+    Raises:
+        ConfigError: The saved model's observation or action space, or its network, differs from
+            ``model``'s (one line naming ``init_policy``, the file and what differs).
+    """
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    data, params, _ = load_from_zip_file(str(path), device="cpu", print_system_info=False)
+    for name in ("observation_space", "action_space"):
+        theirs, ours = (data or {}).get(name), getattr(model, name)
+        if theirs is not None and (type(theirs) is not type(ours) or getattr(theirs, "shape", None) != ours.shape
+                                   or getattr(theirs, "n", None) != getattr(ours, "n", None)):
+            raise ConfigError(f"{where}invalid value for 'init_policy': {str(path)!r} acts on {name} {theirs}, "
+                              f"the recipe's is {ours}; valid: a model trained on the recipe's observation")
+    try:
+        model.set_parameters(params, exact_match=True, device="cpu")
+    except (RuntimeError, ValueError, KeyError) as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise ConfigError(f"{where}invalid value for 'init_policy': {str(path)!r} holds another network than the "
+                          f"recipe's ({first}); valid: a model with the recipe's algorithm and policy_kwargs") from None
+
+
+def init_policy_record(recipe: TrainingRecipe) -> dict[str, Any] | None:
+    """What the card records of the recipe's ``init_policy``: path, SHA-256, and its own card's commit if beside it."""
+    if recipe.init_policy is None:
+        return None
+    import hashlib
+
+    path = Path(recipe.init_policy)
+    record: dict[str, Any] = {"path": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+    card = path.with_suffix(".json")
+    if card.is_file():
+        try:
+            record["card_git_commit"] = json.loads(card.read_text(encoding="utf-8")).get("git_commit")
+        except (OSError, ValueError):
+            record["card_git_commit"] = None
+    return record
+
+
 def _train(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, model: BaseAlgorithm, resumed_from: int,
            resume: bool, callbacks: Sequence[BaseCallback], progress_bar: bool,
            source_tree: dict[str, Any]) -> TrainingResult:
@@ -313,6 +357,7 @@ def _train(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, model: 
                                "observation_space": str(env.observation_space), "slots": env.num_envs,
                                "recipe": str(recipe.source) if recipe.source else None})
     run_start = time.perf_counter()
+    init_record = init_policy_record(recipe)  # before learning: the run may write over that file
     pretrain_stats = _pretrain(recipe, paths, model, resume)
     model.set_logger(_make_logger(paths))
 
@@ -366,6 +411,7 @@ def _train(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, model: 
         "stopped_by_wall_time": bool(wall_clock is not None and wall_clock.stopped),
         "steps_per_second": round(trained / wall, 1) if wall > 0 else None,
         "evaluation": evaluation,
+        **({"init_policy": init_record} if init_record is not None else {}),
         **({"pretrain": pretrain_stats,
             "total_wall_time_s": round(wall + float(pretrain_stats.get("wall_time_s", 0.0)), 2)}
            if pretrain_stats is not None else {}),

@@ -172,3 +172,64 @@ def test_shipped_policy_acts_on_a_map_of_an_untrained_size(name: str, mode: str)
     policy = load_policy(path)
     obs = np.zeros(policy.model.observation_space.shape, dtype=np.float32)
     assert 0 <= policy.act(obs, 0, None) < 9
+
+
+def _fine_tuning_copy(folder: Path, init: Path, learning_rate: float, net_arch: str = "[16]") -> Path:
+    """The small grid recipe without ``[pretrain]``, starting from ``init`` (``init_policy``)."""
+    text = _small_copy("evacuate_grid", folder / "base", total_steps=300).read_text(encoding="utf-8")
+    lines, skipping = [f'init_policy = "{init}"'], False
+    for line in text.splitlines():
+        if line.startswith("["):
+            skipping = line.strip() == "[pretrain]"
+        if skipping:
+            continue
+        key = line.split("=")[0].strip()
+        if key == "learning_rate":
+            line = f"learning_rate = {learning_rate}"
+        elif key == "policy_kwargs":
+            line = f"policy_kwargs = {{ net_arch = {net_arch} }}"
+        lines.append(line)
+    path = folder / "evacuate_grid_tuned.toml"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def test_a_run_starts_from_the_weights_of_init_policy(tmp_path: Path) -> None:
+    import hashlib
+
+    from stable_baselines3 import PPO
+
+    from evac2d.training.train import build_env, build_model
+
+    (tmp_path / "base").mkdir()
+    init = _small_policy(tmp_path / "base")
+    init_weights = PPO.load(init, device="cpu").policy.state_dict()
+    result = run_training(_fine_tuning_copy(tmp_path, init, learning_rate=1e-7), progress_bar=False)
+    assert result.steps >= 300
+    tuned = PPO.load(tmp_path / "evacuate_grid_tuned.zip", device="cpu").policy.state_dict()
+    scratch = build_model(load_recipe(tmp_path / "evacuate_grid_tuned.toml"), build_env(
+        load_recipe(tmp_path / "evacuate_grid_tuned.toml"))).policy.state_dict()
+
+    def largest_change(weights: dict) -> float:
+        return max(float((weights[k] - init_weights[k]).abs().max()) for k in init_weights)
+
+    assert largest_change(tuned) < 1e-3 < largest_change(scratch)  # a tiny step away from init, not from scratch
+    card = json.loads((tmp_path / "evacuate_grid_tuned.json").read_text())
+    assert card["init_policy"]["sha256"] == hashlib.sha256(init.read_bytes()).hexdigest()
+    assert card["init_policy"]["card_git_commit"] == json.loads(init.with_suffix(".json").read_text())["git_commit"]
+    assert "pretrain" not in card
+
+
+def test_init_policy_errors_name_the_key(tmp_path: Path) -> None:
+    from evac2d.config import ConfigError
+
+    (tmp_path / "base").mkdir()
+    init = _small_policy(tmp_path / "base")
+    with pytest.raises(ConfigError, match=r"'init_policy'.*holds another network"):
+        run_training(_fine_tuning_copy(tmp_path, init, 1e-3, net_arch="[32]"), progress_bar=False)
+    with pytest.raises(ConfigError, match=r"'init_policy'.*that exists"):
+        load_recipe(_fine_tuning_copy(tmp_path, tmp_path / "missing.zip", 1e-3))
+    with_pretrain = tmp_path / "base" / "evacuate_grid.toml"
+    with_pretrain.write_text(f'init_policy = "{init}"\n' + with_pretrain.read_text(encoding="utf-8"), encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"'init_policy'.*no \[pretrain\]"):
+        load_recipe(with_pretrain)
