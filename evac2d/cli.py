@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from collections import Counter
 import json
 import sys
 import warnings
+from collections import Counter
 from pathlib import Path
 from typing import Any
 

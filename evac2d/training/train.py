@@ -313,7 +313,12 @@ def load_initial_weights(model: BaseAlgorithm, path: Path, where: str = "") -> N
     """
     from stable_baselines3.common.save_util import load_from_zip_file
 
-    data, params, _ = load_from_zip_file(str(path), device="cpu", print_system_info=False)
+    try:
+        data, params, _ = load_from_zip_file(str(path), device="cpu", print_system_info=False)
+    except Exception as error:  # a zip of another library version or no SB3 model at all
+        raise ConfigError(f"{where}invalid value for 'init_policy': {str(path)!r} cannot be read as a "
+                          f"Stable-Baselines3 model ({type(error).__name__}: {error}); valid: a model saved by "
+                          "evac2d train") from None
     for name in ("observation_space", "action_space"):
         theirs, ours = (data or {}).get(name), getattr(model, name)
         if theirs is not None and (type(theirs) is not type(ours) or getattr(theirs, "shape", None) != ours.shape

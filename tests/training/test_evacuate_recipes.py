@@ -227,6 +227,10 @@ def test_init_policy_errors_name_the_key(tmp_path: Path) -> None:
     init = _small_policy(tmp_path / "base")
     with pytest.raises(ConfigError, match=r"'init_policy'.*holds another network"):
         run_training(_fine_tuning_copy(tmp_path, init, 1e-3, net_arch="[32]"), progress_bar=False)
+    not_a_model = tmp_path / "notes.zip"
+    not_a_model.write_text("not a model", encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"'init_policy'.*cannot be read as a Stable-Baselines3 model"):
+        run_training(_fine_tuning_copy(tmp_path, not_a_model, 1e-3), progress_bar=False, overwrite=True)
     with pytest.raises(ConfigError, match=r"'init_policy'.*that exists"):
         load_recipe(_fine_tuning_copy(tmp_path, tmp_path / "missing.zip", 1e-3))
     with_pretrain = tmp_path / "base" / "evacuate_grid.toml"
