@@ -181,7 +181,8 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
 
     Unless ``--set observation=...`` names a kind, a learned policy whose
     observations are ``local`` vectors of the scenario's window runs with
-    ``observation = "local"`` (and ``compass`` as the vector's length says), and one trained on the ``paper_ego`` grid
+    ``observation = "local"`` (and ``compass`` and ``exit_view`` as the vector's length says), and one trained on
+    the ``paper_ego`` grid
     (values up to :data:`~evac2d.envs.observations.EGO`) with
     ``"paper_ego"``; every other policy runs with the scenario as given.
     """
@@ -193,8 +194,8 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
     chosen: dict[str, Any] = {}
     if space is not None and not named:
         layout = local_layout(space.shape[0]) if len(space.shape) == 1 else None
-        if layout is not None and layout[0] == config.window:
-            chosen = {"observation": "local", "compass": layout[1]}
+        if layout is not None and layout.window == config.window:
+            chosen = {"observation": "local", "compass": layout.compass, "exit_view": layout.exit_view}
         elif len(space.shape) == 2 and float(space.high.max()) == EGO:
             chosen = {"observation": "paper_ego"}
     if any(getattr(config, key) != value for key, value in chosen.items()):

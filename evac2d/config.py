@@ -256,6 +256,8 @@ class ScenarioConfig:
         window: Side in cells of the ``local`` observation's window (odd).
         compass: Append to the ``local`` observation the directions of the moves down its
             ``needy_distance`` and ``exit_distance`` planes (4 numbers; ``local`` only).
+        exit_view: Add to the ``local`` observation a plane of the cells from which an exit is
+            in sight within vision (``local`` only).
         map_seeds: ``[first, last)`` generator seeds of ``map = "generated"``;
             each episode draws one seed from the range.
         time_limit_s: Physics mode: truncate after this much simulated time
@@ -284,6 +286,7 @@ class ScenarioConfig:
     evacuation: EvacuationRewards = field(default_factory=EvacuationRewards)
     window: int = 15
     compass: bool = False
+    exit_view: bool = False
     map_seeds: tuple[int, int] = (0, 1000)
     time_limit_s: float = 0.0
     generator: GeneratorParams = field(default_factory=GeneratorParams)
@@ -326,6 +329,11 @@ class ScenarioConfig:
             raise ConfigError(f"invalid value for 'compass': true, but the compass belongs to the 'local' "
                               f"observation and the observation is {self.observation!r}; valid: "
                               "observation = 'local', or compass = false")
+        _require(isinstance(self.exit_view, (bool, np.bool_)), "exit_view", self.exit_view, "true or false")
+        if self.exit_view and self.observation != "local":
+            raise ConfigError(f"invalid value for 'exit_view': true, but the exit view is a plane of the 'local' "
+                              f"observation and the observation is {self.observation!r}; valid: "
+                              "observation = 'local', or exit_view = false")
         seeds = self.map_seeds
         if isinstance(seeds, (list, tuple, np.ndarray)):
             object.__setattr__(self, "map_seeds", seeds := tuple(_plain_number(v) for v in seeds))

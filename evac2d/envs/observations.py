@@ -28,7 +28,7 @@
 
   Missing entries are zero with flag 0 (padding), nearest first.
 
-``local`` layout. The first ``7 * window * window`` entries are the planes
+``local`` layout. The first ``7 * window * window`` entries (8 with ``exit_view``) are the planes
 of :data:`LOCAL_CHANNELS`, each ``window`` x ``window`` in row-major order
 (row 0 at the top, the observer's cell at the centre ``(window // 2,
 window // 2)``), planes in this order:
@@ -53,6 +53,15 @@ window // 2)``), planes in this order:
   6. ``follower``: 1 where a human following the observer lies (the robot
      each human chose at the engine's last human update,
      :attr:`~evac2d.engines.base.Engine.human_follows`).
+
+With ``exit_view = true`` (a scenario field) an eighth plane follows them:
+
+  7. ``exit_view``: 1 on the cells from which an exit is in sight within
+     vision (:func:`evac2d.geometry.exit_view`, the rule that makes a human
+     needy or not), 0 elsewhere and outside the map. A human led onto such a
+     cell sees the door; near a door in a wall the cells along the wall do
+     not (the line of sight crosses the wall row), which the walls and exits
+     planes show only indirectly.
 
 Then the :data:`LOCAL_GLOBALS`: the fraction of humans still inside, the
 share of the episode's budget used (:attr:`EpisodeClock.fraction_used
@@ -94,7 +103,7 @@ observation and next observation), against 400 B for ``paper``.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium import spaces
@@ -114,6 +123,8 @@ EGO = 5
 
 LOCAL_CHANNELS = ("wall", "exit", "human", "robot", "exit_distance", "needy_distance", "follower")
 """The planes of the ``local`` observation, in order."""
+EXIT_VIEW_CHANNEL = "exit_view"
+"""The plane appended with ``exit_view = true``."""
 LOCAL_GLOBALS = ("humans_inside", "time_used", "needy", "followers", "x", "y", "heading_x", "heading_y")
 """The global numbers after the planes of the ``local`` observation, in order."""
 COMPASS_GLOBALS = ("needy_x", "needy_y", "exit_x", "exit_y")
@@ -135,30 +146,48 @@ def paper_ego_space(shape: tuple[int, int]) -> spaces.Box:
     return spaces.Box(low=0, high=EGO, shape=shape, dtype=np.uint8)
 
 
-def local_planes_size(window: int) -> int:
+class LocalLayout(NamedTuple):
+    """The settings behind a ``local`` observation vector (see :func:`local_layout`)."""
+
+    window: int
+    compass: bool
+    exit_view: bool
+
+
+def local_channels(exit_view: bool = False) -> tuple[str, ...]:
+    """The planes of the ``local`` observation, in order (with the ``exit_view`` plane or not)."""
+    return LOCAL_CHANNELS + ((EXIT_VIEW_CHANNEL,) if exit_view else ())
+
+
+def local_planes_size(window: int, exit_view: bool = False) -> int:
     """Entries of the ``local`` planes (before the globals) for a ``window`` x ``window`` window."""
-    return len(LOCAL_CHANNELS) * window * window
+    return len(local_channels(exit_view)) * window * window
 
 
-def local_size(window: int, compass: bool = False) -> int:
-    """Length of the ``local`` observation vector for a ``window`` x ``window`` window (and the compass)."""
-    return local_planes_size(window) + len(LOCAL_GLOBALS) + (len(COMPASS_GLOBALS) if compass else 0)
+def local_size(window: int, compass: bool = False, exit_view: bool = False) -> int:
+    """Length of the ``local`` observation vector for a ``window`` x ``window`` window (compass, exit view)."""
+    return local_planes_size(window, exit_view) + len(LOCAL_GLOBALS) + (len(COMPASS_GLOBALS) if compass else 0)
 
 
-def local_layout(size: int) -> tuple[int, bool] | None:
-    """``(window, compass)`` of a ``local`` observation vector of ``size`` entries, or None if none has it."""
-    for compass in (False, True):
-        n_planes = size - local_size(0, compass)
-        window = math.isqrt(max(n_planes // len(LOCAL_CHANNELS), 0))
-        if n_planes > 0 and window % 2 == 1 and local_planes_size(window) == n_planes:
-            return window, compass
+def local_layout(size: int) -> LocalLayout | None:
+    """The window, compass and exit view of a ``local`` observation vector of ``size`` entries, or None.
+
+    The four combinations never share a length for odd windows (7 and 8
+    planes of odd squares differ by an odd number, the compass adds 4).
+    """
+    for view in (False, True):
+        for compass in (False, True):
+            n_planes = size - local_size(0, compass, view)
+            window = math.isqrt(max(n_planes // len(local_channels(view)), 0))
+            if n_planes > 0 and window % 2 == 1 and local_planes_size(window, view) == n_planes:
+                return LocalLayout(window, compass, view)
     return None
 
 
-def local_space(window: int, compass: bool = False) -> spaces.Box:
+def local_space(window: int, compass: bool = False, exit_view: bool = False) -> spaces.Box:
     """The ``local`` observation space: float32, [0, 1] except the heading's and the compass's [-1, 1]."""
-    low = np.zeros(local_size(window, compass), dtype=np.float32)
-    first_signed = local_planes_size(window) + LOCAL_GLOBALS.index("heading_x")
+    low = np.zeros(local_size(window, compass, exit_view), dtype=np.float32)
+    first_signed = local_planes_size(window, exit_view) + LOCAL_GLOBALS.index("heading_x")
     low[first_signed:] = -1.0
     return spaces.Box(low=low, high=np.ones_like(low), dtype=np.float32)
 
@@ -167,23 +196,28 @@ def split_local(obs: Any, window: int) -> tuple[Any, Any]:
     """Split ``local`` observations into planes and globals.
 
     Args:
-        obs: ``(..., local_size(window, compass))`` numpy array or torch tensor, with or without the compass.
+        obs: ``(..., local_size(window, compass, exit_view))`` numpy array or torch tensor, with or without
+            the compass and the exit view.
         window: The window side the observations were built with.
 
     Returns:
-        ``(planes (..., len(LOCAL_CHANNELS), window, window), globals (..., n))``, views where possible;
-        ``n`` is ``len(LOCAL_GLOBALS)``, plus ``len(COMPASS_GLOBALS)`` with the compass.
+        ``(planes (..., n_planes, window, window), globals (..., n))``, views where possible; ``n_planes``
+        is ``len(LOCAL_CHANNELS)``, plus 1 with the exit view; ``n`` is ``len(LOCAL_GLOBALS)``, plus
+        ``len(COMPASS_GLOBALS)`` with the compass.
 
     Raises:
-        ValueError: The last dimension is neither ``local_size(window)`` nor ``local_size(window, True)``.
+        ValueError: The last dimension is no ``local_size(window, compass, exit_view)``.
     """
-    sizes = (local_size(window), local_size(window, True))
-    if obs.shape[-1] not in sizes:
-        raise ValueError(f"obs must end in a dimension of local_size(window={window}) = {sizes[0]} "
-                         f"(with the compass {sizes[1]}), got shape {tuple(obs.shape)}")
-    n_planes = local_planes_size(window)
+    layout = local_layout(int(obs.shape[-1]))
+    if layout is None or layout.window != window:
+        raise ValueError(f"obs must end in a dimension of local_size(window={window}) = {local_size(window)} "
+                         f"(with the compass {local_size(window, True)}, with the exit view "
+                         f"{local_size(window, False, True)}, with both {local_size(window, True, True)}), "
+                         f"got shape {tuple(obs.shape)}")
+    n_planes = local_planes_size(window, layout.exit_view)
     lead = tuple(obs.shape[:-1])
-    return obs[..., :n_planes].reshape(*lead, len(LOCAL_CHANNELS), window, window), obs[..., n_planes:]
+    n_channels = len(local_channels(layout.exit_view))
+    return obs[..., :n_planes].reshape(*lead, n_channels, window, window), obs[..., n_planes:]
 
 
 def continuous_space() -> spaces.Box:
@@ -209,7 +243,7 @@ def observation_space(kind: str, engine: Engine) -> spaces.Space:
     if kind == "paper_ego":
         return paper_ego_space(engine.grid_map.shape)
     if kind == "local":
-        return local_space(engine.config.window, engine.config.compass)
+        return local_space(engine.config.window, engine.config.compass, engine.config.exit_view)
     if kind == "continuous" and engine.mode == "physics":
         return continuous_space()
     if kind not in KINDS:
@@ -305,8 +339,10 @@ class LocalObserver:
         self.window = int(engine.config.window)
         self.half = self.window // 2
         self.compass = bool(engine.config.compass)
-        self.size = local_size(self.window, self.compass)
-        self._n_planes = local_planes_size(self.window)
+        self.exit_view = bool(engine.config.exit_view)
+        self.size = local_size(self.window, self.compass, self.exit_view)
+        self._n_planes = local_planes_size(self.window, self.exit_view)
+        self._n_channels = len(local_channels(self.exit_view))
         self._map: GridMap | None = None
         self._layers = np.zeros((0, 0, 0), dtype=np.float32)
         self._padded_codes = np.zeros((0, 0), dtype=np.uint8)
@@ -314,6 +350,7 @@ class LocalObserver:
         self._scale = 1.0
         self._needy_key: bytes | None = None
         self._needy_plane = np.ones((0, 0), dtype=np.float32)
+        self._view_plane = np.zeros((0, 0), dtype=np.float32)
 
     def _refresh(self, grid_map: GridMap) -> None:
         """Planes of a new map (an episode with other doors, or another map)."""
@@ -322,6 +359,8 @@ class LocalObserver:
         rows, cols = grid_map.shape
         self._padded_codes = np.full((rows + 2 * h, cols + 2 * h), WALL, dtype=np.uint8)
         self._best_exit = exit_view(grid_map, self.engine.config.vision).best_exit
+        self._view_plane = np.zeros((rows + 2 * h, cols + 2 * h), dtype=np.float32)
+        self._view_plane[h:h + rows, h:h + cols] = self._best_exit >= 0
         self._scale = distance_scale(exit_distance_field(grid_map))
         self._needy_key = None
         self._needy_plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
@@ -387,7 +426,7 @@ class LocalObserver:
             self._refresh(grid_map)
         w = self.window
         out = np.zeros(self.size, dtype=np.float32)
-        planes = out[: self._n_planes].reshape(len(LOCAL_CHANNELS), w, w)
+        planes = out[: self._n_planes].reshape(self._n_channels, w, w)
         r0, c0 = engine.robot_cell(robot)
         planes[4] = self._layers[2, r0:r0 + w, c0:c0 + w]
         g = out[self._n_planes:]
@@ -408,6 +447,8 @@ class LocalObserver:
         rr, cc = rows[following] - (r0 - h), cols[following] - (c0 - h)
         keep = (rr >= 0) & (rr < w) & (cc >= 0) & (cc < w)
         planes[6][rr[keep], cc[keep]] = 1.0
+        if self.exit_view:
+            planes[7] = self._view_plane[r0:r0 + w, c0:c0 + w]
         n_humans = engine.config.n_humans
         if n_humans:
             g[0] = n_inside / n_humans

@@ -104,7 +104,9 @@ def observation_hint(shape: tuple[int, ...]) -> str:
     if len(shape) == 1:
         layout = local_layout(shape[0])
         if layout is not None:
-            return f'--set observation="local" --set window={layout[0]}' + (" --set compass=true" if layout[1] else "")
+            return (f'--set observation="local" --set window={layout.window}'
+                    + (" --set compass=true" if layout.compass else "")
+                    + (" --set exit_view=true" if layout.exit_view else ""))
         return '--set observation="continuous", in the physics mode'
     return f"valid kinds: {', '.join(KINDS)}"
 

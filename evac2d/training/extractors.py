@@ -31,11 +31,16 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from evac2d.envs.observations import LOCAL_CHANNELS, local_layout, local_planes_size, split_local
+from evac2d.envs.observations import LocalLayout, local_channels, local_layout, local_planes_size, split_local
 
 
 def window_of(space: spaces.Box) -> int:
-    """The window side of a ``local`` observation space (from its length).
+    """The window side of a ``local`` observation space (from its length)."""
+    return layout_of(space).window
+
+
+def layout_of(space: spaces.Box) -> LocalLayout:
+    """The window, compass and exit view of a ``local`` observation space (from its length).
 
     Raises:
         ValueError: The space is not a flat ``local`` observation space.
@@ -47,7 +52,7 @@ def window_of(space: spaces.Box) -> int:
     if layout is None:
         raise ValueError(f"LocalCnn needs the flat 'local' observation, got a vector of {space.shape[0]} entries; "
                          "valid: observation = 'local'")
-    return layout[0]
+    return layout
 
 
 class LocalCnn(BaseFeaturesExtractor):
@@ -66,16 +71,18 @@ class LocalCnn(BaseFeaturesExtractor):
 
     def __init__(self, observation_space: spaces.Box, features_dim: int = 256, channels: int = 16) -> None:
         super().__init__(observation_space, features_dim)
-        self.window = window_of(observation_space)
+        layout = layout_of(observation_space)
+        self.window = layout.window
+        n_channels = len(local_channels(layout.exit_view))
         self.cnn = nn.Sequential(
-            nn.Conv2d(len(LOCAL_CHANNELS), channels, 3, padding=1), nn.ReLU(),
+            nn.Conv2d(n_channels, channels, 3, padding=1), nn.ReLU(),
             nn.Conv2d(channels, 2 * channels, 3, stride=2), nn.ReLU(),
             nn.Conv2d(2 * channels, 2 * channels, 3, stride=2), nn.ReLU(),
             nn.Flatten(),
         )
         with torch.no_grad():
-            n_flat = self.cnn(torch.zeros(1, len(LOCAL_CHANNELS), self.window, self.window)).shape[1]
-        n_globals = observation_space.shape[0] - local_planes_size(self.window)
+            n_flat = self.cnn(torch.zeros(1, n_channels, self.window, self.window)).shape[1]
+        n_globals = observation_space.shape[0] - local_planes_size(self.window, layout.exit_view)
         self.linear = nn.Sequential(nn.Linear(n_flat + n_globals, features_dim), nn.ReLU())
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:

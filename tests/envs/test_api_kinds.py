@@ -58,7 +58,8 @@ EVACUATE_CASES = [("grid", "local", {}), ("physics", "local", {}), ("grid", "pap
                   ("grid", "local", {"map": "generated", "map_seeds": [0, 50]}),
                   ("physics", "local", {"map": "generated", "map_seeds": [0, 50]}),
                   ("grid", "local", {"map": "generated", "map_seeds": [0, 50], "compass": True}),
-                  ("physics", "local", {"compass": True})]
+                  ("physics", "local", {"compass": True}),
+                  ("grid", "local", {"exit_view": True}), ("physics", "local", {"exit_view": True, "compass": True})]
 
 
 @pytest.mark.parametrize(("mode", "observation", "extra"), EVACUATE_CASES)

@@ -15,6 +15,7 @@ from evac2d.envs.observations import (
     EGO,
     LOCAL_CHANNELS,
     LOCAL_GLOBALS,
+    LocalLayout,
     LocalObserver,
     local_layout,
     local_size,
@@ -26,7 +27,7 @@ from evac2d.envs.observations import (
 from evac2d.envs.pettingzoo import physics_parallel_env
 from tests.conftest import make_map
 
-WALL_P, EXIT_P, HUMAN_P, ROBOT_P, DIST_P, NEEDY_P, FOLLOWER_P = range(7)
+WALL_P, EXIT_P, HUMAN_P, ROBOT_P, DIST_P, NEEDY_P, FOLLOWER_P, VIEW_P = range(8)
 
 ROOM = [
     "#EE######",
@@ -41,10 +42,11 @@ ROOM = [
 
 
 def grid_engine(rows: list[str], robot_cells, human_cells, window: int = 5, max_cycles: int = 100,
-                random_move_prob: float = 0.25, vision: float = 7.0, compass: bool = False) -> GridEngine:
+                random_move_prob: float = 0.25, vision: float = 7.0, compass: bool = False,
+                exit_view: bool = False) -> GridEngine:
     config = ScenarioConfig(n_robots=len(robot_cells), n_humans=len(human_cells), window=window,
                             max_cycles=max_cycles, observation="local", random_move_prob=random_move_prob,
-                            vision=vision, compass=compass)
+                            vision=vision, compass=compass, exit_view=exit_view)
     engine = GridEngine(config, grid_map=make_map(rows))
     engine.reset(np.random.default_rng(0), robot_cells=robot_cells, human_cells=human_cells)
     return engine
@@ -117,7 +119,7 @@ def test_compass_points_down_the_needy_and_exit_planes():
     obs = LocalObserver(engine)(0)
     assert obs.shape == (local_size(5, compass=True),) == (local_size(5) + len(COMPASS_GLOBALS),)
     assert local_space(5, compass=True).contains(obs)
-    assert local_layout(obs.shape[0]) == (5, True) and local_layout(local_size(5)) == (5, False)
+    assert local_layout(obs.shape[0]) == (5, True, False) and local_layout(local_size(5)) == (5, False, False)
     planes, g = split_local(obs, 5)
     assert g.shape == (len(LOCAL_GLOBALS) + len(COMPASS_GLOBALS),)
     compass = dict(zip(COMPASS_GLOBALS, g[len(LOCAL_GLOBALS):].tolist()))
@@ -163,6 +165,50 @@ def test_physics_compass_points_to_the_lowest_neighbour_of_the_planes():
                 assert np.hypot(x, y) == pytest.approx(1.0)
                 checked += 1
     assert checked > 10
+
+
+def test_exit_view_plane_marks_the_cells_that_see_a_door():
+    # ROOM's door is (0, 1)-(0, 2); the paper's line of sight from row 1 beyond column 3 crosses the top wall, and
+    # the pillar (3, 4) hides (4, 4) and (4, 5)
+    engine = grid_engine(ROOM, robot_cells=[(2, 5), (5, 1)], human_cells=[(5, 7)], exit_view=True)
+    obs = LocalObserver(engine)(0)
+    assert obs.shape == (local_size(5, exit_view=True),) == (local_size(5) + 25,)
+    assert local_space(5, exit_view=True).contains(obs)
+    assert local_layout(obs.shape[0]) == LocalLayout(5, False, True)
+    planes, g = split_local(obs, 5)
+    assert planes.shape == (len(LOCAL_CHANNELS) + 1, 5, 5) and g.shape == (len(LOCAL_GLOBALS),)
+    view = planes[VIEW_P]  # window rows 0..4, cols 3..7 around (2, 5)
+    assert view.tolist() == [[0, 0, 0, 0, 0],   # row 0: walls
+                             [1, 0, 0, 0, 0],   # row 1 along the wall: only (1, 3) sees the door
+                             [1, 1, 1, 1, 0],   # row 2 sees it, except (2, 7)
+                             [1, 0, 1, 1, 1],   # the pillar (3, 4) is wall
+                             [1, 0, 0, 1, 0]]   # (4, 4) and (4, 5) behind the pillar, and (4, 7)
+    # only appended: the other planes and the globals are those without it
+    plain = grid_engine(ROOM, robot_cells=[(2, 5), (5, 1)], human_cells=[(5, 7)])
+    plain_planes, plain_g = split_local(LocalObserver(plain)(0), 5)
+    assert np.array_equal(planes[:len(LOCAL_CHANNELS)], plain_planes) and np.array_equal(g, plain_g)
+    # outside the map: 0
+    corner, _ = split_local(LocalObserver(engine)(1), 5)   # robot 1 at (5, 1): rows 3..7, cols -1..3
+    assert corner[VIEW_P].tolist() == [[0, 0, 1, 1, 1]] * 3 + [[0] * 5] * 2   # col -1 outside, col 0 and row 6
+                                                                          # walls, row 7 outside
+
+
+def test_every_local_layout_has_its_own_length():
+    lengths = {}
+    for window in range(5, 64, 2):
+        for compass in (False, True):
+            for view in (False, True):
+                size = local_size(window, compass, view)
+                assert local_layout(size) == LocalLayout(window, compass, view)
+                lengths.setdefault(size, []).append((window, compass, view))
+    assert all(len(v) == 1 for v in lengths.values())
+
+
+def test_exit_view_needs_the_local_observation():
+    with pytest.raises(ConfigError, match=r"'exit_view'.*observation is 'paper'; valid: observation = 'local'"):
+        ScenarioConfig(exit_view=True)
+    with pytest.raises(ConfigError, match=r"'exit_view': 'yes'; valid: true or false"):
+        ScenarioConfig(observation="local", exit_view="yes")
 
 
 def test_compass_needs_the_local_observation():

@@ -117,6 +117,9 @@ def test_local_cnn_reads_the_window_from_the_space() -> None:
 
     cnn = LocalCnn(local_space(9, compass=True), features_dim=32)  # the compass joins the globals
     assert cnn(torch.zeros(2, local_space(9, compass=True).shape[0])).shape == (2, 32)
+    viewing = LocalCnn(local_space(9, exit_view=True), features_dim=32)  # the exit view is an eighth plane
+    assert viewing.cnn[0].in_channels == 8 and cnn.cnn[0].in_channels == 7
+    assert viewing(torch.zeros(2, local_space(9, exit_view=True).shape[0])).shape == (2, 32)
     with pytest.raises(ValueError, match="local"):
         window_of(local_space(15).__class__(0, 1, (100,)))
 
