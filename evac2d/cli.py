@@ -23,7 +23,6 @@ import dataclasses
 import json
 import sys
 import warnings
-from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -431,7 +430,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                                        "metrics": _nan_to_none(summary)}, indent=1))
     if args.json:
         if causes is not None:
-            summary = {**summary, "why": dict(Counter(c for c in causes if c is not None).most_common())}
+            from evac2d.eval.strandings import cause_counts
+
+            summary = {**summary, "why": cause_counts(causes)}
         print(json.dumps(_nan_to_none(summary)))
     elif args.csv:
         names = list(episodes[0].as_dict())

@@ -19,7 +19,7 @@ the end:
 from __future__ import annotations
 
 from collections import Counter, deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,6 +28,7 @@ from evac2d.eval.evaluate import make_eval_env, run_episode
 from evac2d.eval.guide_world import GuideMap, Scene, read_scene
 from evac2d.eval.metrics import EpisodeMetrics
 from evac2d.eval.policies import Policy
+from evac2d.maps import GridMap
 
 CAUSES = ("sees an exit", "follows a robot near an exit", "follows a robot", "unattended, robots moving",
           "unattended, robots idle")
@@ -72,15 +73,17 @@ class StrandingRecorder:
         world: The tables of the map of the last scene.
     """
 
-    world_of: Any
+    world_of: Callable[[GridMap], GuideMap]
     trail: deque[Scene] | None = None
     world: GuideMap | None = None
+    _map: GridMap | None = None
 
     def __call__(self, env: Any) -> None:
         engine = env.engine
         if self.trail is None:
             self.trail = deque(maxlen=WINDOW)
-        self.world = self.world_of(engine.grid_map)
+        if engine.grid_map is not self._map:  # a new map or new doors: its tables (cached by world_of)
+            self._map, self.world = engine.grid_map, self.world_of(engine.grid_map)
         self.trail.append(read_scene(engine, self.world))
 
 
@@ -121,12 +124,17 @@ def evaluate_strandings(policy: Policy, config: ScenarioConfig, mode: str, episo
     return results, causes
 
 
+def cause_counts(causes: Sequence[str | None]) -> dict[str, int]:
+    """Truncated episodes per cause, most frequent first."""
+    return dict(Counter(cause for cause in causes if cause is not None).most_common())
+
+
 def format_strandings(causes: Sequence[str | None], seed: int, examples: int = 5) -> str:
     """Lines: the truncated episodes per cause, most frequent first, with the seeds of the first few."""
-    counts = Counter(cause for cause in causes if cause is not None)
+    counts = cause_counts(causes)
     total = sum(counts.values())
     lines = [f"why people were left inside: {total} of {len(causes)} episodes truncated"]
-    for cause, n in counts.most_common():
+    for cause, n in counts.items():
         seeds = [seed + k for k, c in enumerate(causes) if c == cause][:examples]
         lines.append(f"  {n:5d}  {cause} (seeds {', '.join(map(str, seeds))}{', ...' if n > examples else ''})")
     return "\n".join(lines)

@@ -12,11 +12,13 @@
   repository (a worktree run without ``PYTHONPATH`` imports the editable
   install's tree), that one's too.
 * :func:`library_versions`.
+* :func:`init_policy_record`: the saved model a run started from (``init_policy``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import platform
 import shutil
@@ -189,6 +191,23 @@ def recipe_source_state(recipe: TrainingRecipe, own_outputs: Sequence[Path] = ()
     if note:
         print(note)
     return state
+
+
+def init_policy_record(recipe: TrainingRecipe) -> dict[str, Any] | None:
+    """What the card records of the recipe's ``init_policy``: path, SHA-256, and its own card's commit if beside it."""
+    if recipe.init_policy is None:
+        return None
+    from evac2d.experiments.recipes import file_hash
+
+    path = Path(recipe.init_policy)
+    record: dict[str, Any] = {"path": str(path), "sha256": file_hash(path)}
+    card = path.with_suffix(".json")
+    if card.is_file():
+        try:
+            record["card_git_commit"] = json.loads(card.read_text(encoding="utf-8")).get("git_commit")
+        except (OSError, ValueError):
+            record["card_git_commit"] = None
+    return record
 
 
 def _repository_root(folder: Path) -> Path | None:

@@ -65,7 +65,13 @@ from evac2d.training.callbacks import (
     latest_checkpoint,
     save_checkpoint,
 )
-from evac2d.training.card import final_evaluation, json_safe, library_versions, recipe_source_state
+from evac2d.training.card import (
+    final_evaluation,
+    init_policy_record,
+    json_safe,
+    library_versions,
+    recipe_source_state,
+)
 from evac2d.training.hyperparameters import check_against_env
 from evac2d.training.recipe import TrainingRecipe, algorithm_class, load_recipe
 from evac2d.training.runs import (
@@ -331,23 +337,6 @@ def load_initial_weights(model: BaseAlgorithm, path: Path, where: str = "") -> N
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise ConfigError(f"{where}invalid value for 'init_policy': {str(path)!r} holds another network than the "
                           f"recipe's ({first}); valid: a model with the recipe's algorithm and policy_kwargs") from None
-
-
-def init_policy_record(recipe: TrainingRecipe) -> dict[str, Any] | None:
-    """What the card records of the recipe's ``init_policy``: path, SHA-256, and its own card's commit if beside it."""
-    if recipe.init_policy is None:
-        return None
-    import hashlib
-
-    path = Path(recipe.init_policy)
-    record: dict[str, Any] = {"path": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
-    card = path.with_suffix(".json")
-    if card.is_file():
-        try:
-            record["card_git_commit"] = json.loads(card.read_text(encoding="utf-8")).get("git_commit")
-        except (OSError, ValueError):
-            record["card_git_commit"] = None
-    return record
 
 
 def _train(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, model: BaseAlgorithm, resumed_from: int,
