@@ -13,6 +13,7 @@ A recipe's ``[pretrain]`` table turns it on::
     dagger_episodes = 100       # episodes per DAgger round
     max_samples = 300_000       # most (observation, action) pairs kept (the latest win)
     seed = 5_000_000            # first seed of the demonstration episodes (default: after the training seeds)
+    workers = 1                 # processes playing the episodes (and torch threads of the fit)
 
 What happens (:func:`pretrain`), on the freshly built model, before ``learn``:
 
@@ -32,7 +33,14 @@ What happens (:func:`pretrain`), on the freshly built model, before ``learn``:
    episodes in which the learner acts (sampling from its policy) with
    probability ``1 - beta`` per step, ``beta = 0.5 ** round``, and the
    demonstrator labels every visited observation; the pairs are added to the
-   data set and the policy is fitted again.
+   data set and the policy is fitted again. The mixing and the learner's
+   sampled actions are drawn from a generator seeded by the episode's seed,
+   so an episode plays the same whoever plays it.
+
+With ``workers > 1`` the episodes are played in that many processes (spawned,
+in contiguous blocks, put back in episode order: the data set is the same as
+with one), and the fits run on that many torch threads. Playing the
+shepherd and stepping the engines is pure Python, one core per process.
 
 The seeds of demonstration episodes (``[seed, seed + episodes + rounds *
 dagger_episodes)``, :attr:`PretrainConfig.seeds`) are kept out of the card's
@@ -45,10 +53,11 @@ action distribution is fitted here.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -77,6 +86,7 @@ class PretrainConfig:
         dagger_episodes: Episodes per DAgger round.
         max_samples: Most pairs kept (older ones dropped first).
         seed: First seed of the demonstration episodes (None: set by the recipe).
+        workers: Processes that play the episodes, and torch threads of the fits (1: all in this process).
     """
 
     demonstrator: str = "shepherd"
@@ -89,6 +99,7 @@ class PretrainConfig:
     dagger_episodes: int = 100
     max_samples: int = 300_000
     seed: int | None = None
+    workers: int = 1
 
     def __post_init__(self) -> None:
         def require(ok: bool, key: str, valid: str) -> None:
@@ -98,7 +109,7 @@ class PretrainConfig:
         require(isinstance(self.demonstrator, str) and self.demonstrator != "", "demonstrator",
                 "a policy spec such as 'shepherd', 'guide' or the path of a saved model")
         for key, low in (("episodes", 1), ("epochs", 0), ("batch_size", 2), ("dagger_rounds", 0),
-                         ("dagger_episodes", 1), ("max_samples", 2)):
+                         ("dagger_episodes", 1), ("max_samples", 2), ("workers", 1)):
             require(_is_int(getattr(self, key)) and getattr(self, key) >= low, key, f"an integer >= {low}")
         require(_is_num(self.learning_rate) and 0 < self.learning_rate <= 1, "learning_rate", "a number in (0, 1]")
         require(_is_num(self.value_coef) and self.value_coef >= 0, "value_coef", "a number >= 0")
@@ -172,33 +183,44 @@ class Demonstrations:
         return Demonstrations(*parts, evacuated_pct=self.evacuated_pct + other.evacuated_pct)
 
 
-Actor = Callable[[np.ndarray], np.ndarray]
-"""A learner acting in DAgger: observations ``(n, *obs_shape)`` -> actions ``(n,)``."""
+Actor = Callable[[np.ndarray, np.random.Generator], np.ndarray]
+"""A learner acting in DAgger: observations ``(n, *obs_shape)`` and the episode's generator -> actions ``(n,)``."""
+MIXING_STREAM = 0xDA66E5
+"""Second word of the seed of an episode's DAgger generator (``[episode seed, MIXING_STREAM]``)."""
 
 
 def collect_demonstrations(demonstrator: Any, scenarios: Sequence[ScenarioConfig], mode: str, episodes: int,
                            seed: int, gamma: float, learner: Actor | None = None, beta: float = 1.0,
-                           first_episode: int = 0, rng: np.random.Generator | None = None) -> Demonstrations:
+                           first_episode: int = 0, workers: int = 1) -> Demonstrations:
     """Play ``episodes`` episodes driven by ``demonstrator`` (or a mix with ``learner``) and label them.
 
     Args:
-        demonstrator: A policy (``act(observation, robot, engine)``, ``reset()``).
-        scenarios: Episode ``k`` runs ``scenarios[k % len]``.
+        demonstrator: A policy (``act(observation, robot, engine)``, ``reset()``), or its spec for
+            :func:`evac2d.eval.policies.load_policy`.
+        scenarios: Episode ``k`` runs ``scenarios[first_episode + k]`` (cyclically).
         mode: ``"grid"`` or ``"physics"`` (Parallel envs, as in training).
         episodes: Episodes to play.
         seed: Episode ``k`` is reset with ``seed + k``.
         gamma: Discount of the returns.
-        learner: DAgger: acts instead of the demonstrator with probability ``1 - beta`` per step.
+        learner: DAgger: acts instead of the demonstrator with probability ``1 - beta`` per step
+            (drawn, like the learner's sampling, from the episode's generator, seeded
+            ``[seed + k, MIXING_STREAM]``).
         beta: Probability that the demonstrator's action is played (with a learner).
         first_episode: Index of the first episode (recorded in ``episode``).
-        rng: Draws the DAgger mixing (default: seeded with ``seed``).
+        workers: Processes playing the episodes (the demonstrator and the learner must pickle);
+            the result does not depend on it.
 
     Returns:
         One row per live robot turn, the demonstrator's action as the label.
     """
+    if workers > 1 and episodes > 1:
+        return _collect_in_processes(demonstrator, scenarios, mode, episodes, seed, gamma, learner, beta,
+                                     first_episode, workers)
     from evac2d.envs.pettingzoo import EvacuationParallelEnv
+    from evac2d.eval.policies import load_policy
 
-    rng = rng if rng is not None else np.random.default_rng(seed)
+    if isinstance(demonstrator, str):
+        demonstrator = load_policy(demonstrator)
     envs = [EvacuationParallelEnv(mode=mode, scenario=s) for s in scenarios]
     observations: list[np.ndarray] = []
     actions: list[int] = []
@@ -206,10 +228,11 @@ def collect_demonstrations(demonstrator: Any, scenarios: Sequence[ScenarioConfig
     episode_index: list[int] = []
     evacuated: list[float] = []
     for k in range(episodes):
-        env = envs[k % len(envs)]
+        env = envs[(first_episode + k) % len(envs)]
         engine = env.engine
         demonstrator.reset()
         obs, _ = env.reset(seed=seed + k)
+        rng = np.random.default_rng([seed + k, MIXING_STREAM])
         rows: dict[str, list[int]] = {a: [] for a in env.possible_agents}
         rewards: dict[str, list[float]] = {a: [] for a in env.possible_agents}
         while env.agents:
@@ -217,7 +240,7 @@ def collect_demonstrations(demonstrator: Any, scenarios: Sequence[ScenarioConfig
             played = dict(labels)
             if learner is not None and beta < 1.0 and rng.random() >= beta:
                 agents = list(env.agents)
-                chosen = learner(np.stack([obs[a] for a in agents]))
+                chosen = learner(np.stack([obs[a] for a in agents]), rng)
                 played = {a: int(x) for a, x in zip(agents, chosen)}
             for a in env.agents:
                 rows[a].append(len(actions))
@@ -245,6 +268,35 @@ def collect_demonstrations(demonstrator: Any, scenarios: Sequence[ScenarioConfig
         episode=np.asarray(episode_index, dtype=np.int64),
         evacuated_pct=evacuated,
     )
+
+
+def _collect_in_processes(demonstrator: Any, scenarios: Sequence[ScenarioConfig], mode: str, episodes: int,
+                          seed: int, gamma: float, learner: Actor | None, beta: float, first_episode: int,
+                          workers: int) -> Demonstrations:
+    """:func:`collect_demonstrations` in ``workers`` spawned processes, over contiguous blocks of episodes.
+
+    Four blocks per worker (the episodes differ in length), joined in episode order.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    blocks = min(episodes, 4 * workers)
+    bounds = [round(b * episodes / blocks) for b in range(blocks + 1)]
+    jobs = [(demonstrator, scenarios, mode, hi - lo, seed + lo, gamma, learner, beta, first_episode + lo)
+            for lo, hi in zip(bounds, bounds[1:])]
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        parts = list(pool.map(_collect_block, jobs))
+    return Demonstrations(*(np.concatenate([getattr(p, name) for p in parts])
+                            for name in ("observations", "actions", "returns", "episode")),
+                          evacuated_pct=[v for p in parts for v in p.evacuated_pct])
+
+
+def _collect_block(job: tuple[Any, ...]) -> Demonstrations:
+    """One block of :func:`_collect_in_processes`, in a worker (torch on one thread)."""
+    import torch
+
+    torch.set_num_threads(1)
+    return collect_demonstrations(*job)
 
 
 def fit_policy(policy: Any, data: Demonstrations, epochs: int, batch_size: int, learning_rate: float,
@@ -303,15 +355,38 @@ def accuracy_of(policy: Any, data: Demonstrations, batch_size: int = 4096) -> fl
     return hits / len(data) if len(data) else math.nan
 
 
-def _sampling_actor(policy: Any) -> Actor:
+class PolicySampler:
+    """A DAgger learner: samples ``policy``'s actions with the episode's generator (picklable, for workers).
+
+    Args:
+        policy: An SB3 actor-critic policy with a categorical action distribution.
+    """
+
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
+
+    def __call__(self, observations: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        import torch
+
+        with torch.no_grad():
+            obs = torch.as_tensor(observations).to(self.policy.device)
+            probs = self.policy.get_distribution(obs).distribution.probs.cpu().numpy().astype(np.float64)
+        cumulative = np.cumsum(probs, axis=1)
+        draws = rng.random(len(probs))[:, None] * cumulative[:, -1:]
+        return np.minimum((cumulative <= draws).sum(axis=1), probs.shape[1] - 1)
+
+
+@contextlib.contextmanager
+def _torch_threads(at_least: int) -> Iterator[None]:
+    """Run the block on at least ``at_least`` torch threads (the fits use the workers' cores)."""
     import torch
 
-    def act(observations: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            actions, _, _ = policy(torch.as_tensor(observations).to(policy.device), deterministic=False)
-        return actions.cpu().numpy()
-
-    return act
+    before = torch.get_num_threads()
+    torch.set_num_threads(max(before, at_least))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioConfig], mode: str,
@@ -339,7 +414,9 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
     if algorithm not in PRETRAIN_ALGORITHMS:
         raise ConfigError(f"[pretrain] needs one of {', '.join(PRETRAIN_ALGORITHMS)}, the recipe trains {algorithm}")
     gamma = float(model.gamma if gamma is None else gamma)
-    demonstrator = load_policy(config.demonstrator)
+    demonstrator = load_policy(config.demonstrator)  # a bad spec fails here, before any episode
+    if config.workers > 1:
+        demonstrator = config.demonstrator  # each worker loads its own
     first, _ = config.seeds
     rng = np.random.default_rng(first)
     start = time.perf_counter()
@@ -348,7 +425,8 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
     tic = time.perf_counter()
     if log:
         log(f"pretrain: collecting {config.episodes} {config.demonstrator} episodes in the {mode} mode")
-    data = collect_demonstrations(demonstrator, scenarios, mode, config.episodes, first, gamma)
+    data = collect_demonstrations(demonstrator, scenarios, mode, config.episodes, first, gamma,
+                                  workers=config.workers)
     demo_score = float(np.mean(data.evacuated_pct))
     n_val = int(round(config.episodes * VALIDATION_SHARE)) if config.episodes >= 10 else 0
     held_out = data.episode >= config.episodes - n_val
@@ -357,8 +435,9 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
                             for x in (data.observations, data.actions, data.returns, data.episode)))
     collected = time.perf_counter() - tic
     tic = time.perf_counter()
-    stats = fit_policy(model.policy, data, config.epochs, config.batch_size, config.learning_rate,
-                       config.value_coef, rng, validation)
+    with _torch_threads(config.workers):
+        stats = fit_policy(model.policy, data, config.epochs, config.batch_size, config.learning_rate,
+                           config.value_coef, rng, validation)
     rounds.append({"round": 0, "episodes": config.episodes, "evacuated_pct": round(demo_score, 2),
                    "samples": len(data), "validation_samples": len(validation), "collect_s": round(collected, 1),
                    "fit_s": round(time.perf_counter() - tic, 1), **{k: round(v, 4) for k, v in stats.items()}})
@@ -371,21 +450,23 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
         beta = 0.5 ** r
         tic = time.perf_counter()
         more = collect_demonstrations(demonstrator, scenarios, mode, config.dagger_episodes, first + next_episode,
-                                      gamma, learner=_sampling_actor(model.policy), beta=beta,
-                                      first_episode=next_episode, rng=rng)
+                                      gamma, learner=PolicySampler(model.policy), beta=beta,
+                                      first_episode=next_episode, workers=config.workers)
         next_episode += config.dagger_episodes
         data = data.join(more, config.max_samples)
         collected = time.perf_counter() - tic
         tic = time.perf_counter()
-        before = accuracy_of(model.policy, more)
-        stats = fit_policy(model.policy, data, config.epochs, config.batch_size, config.learning_rate,
-                           config.value_coef, rng, validation)
+        with _torch_threads(config.workers):
+            before = accuracy_of(model.policy, more)
+            stats = fit_policy(model.policy, data, config.epochs, config.batch_size, config.learning_rate,
+                               config.value_coef, rng, validation)
         rounds.append({"round": r, "beta": beta, "episodes": config.dagger_episodes,
                        "evacuated_pct": round(float(np.mean(more.evacuated_pct)), 2), "samples": len(data),
                        "accuracy_on_new_before_fit": round(before, 4), "collect_s": round(collected, 1),
                        "fit_s": round(time.perf_counter() - tic, 1), **{k: round(v, 4) for k, v in stats.items()}})
         if log:
-            log(f"pretrain DAgger round {r} (beta {beta:.2f}): {len(data)} pairs, accuracy on new states "
-                f"{before:.3f} before the fit, held-out {stats['val_accuracy']:.3f}")
+            log(f"pretrain DAgger round {r} (beta {beta:.2f}): {len(data)} pairs ({collected:.0f} s), "
+                f"fit {rounds[-1]['fit_s']:.0f} s, accuracy on new states {before:.3f} before the fit, "
+                f"held-out {stats['val_accuracy']:.3f}")
     return {"config": dataclasses.asdict(config), "seeds": list(config.seeds), "gamma": gamma, "rounds": rounds,
             "wall_time_s": round(time.perf_counter() - start, 1)}

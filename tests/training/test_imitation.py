@@ -15,7 +15,7 @@ from evac2d.envs.observations import local_space
 from evac2d.eval.policies import ScriptedGuide
 from evac2d.training.buffers import LiveSlotRolloutBuffer
 from evac2d.training.extractors import LocalCnn, window_of
-from evac2d.training.imitation import PretrainConfig, accuracy_of, collect_demonstrations, fit_policy
+from evac2d.training.imitation import PolicySampler, PretrainConfig, accuracy_of, collect_demonstrations, fit_policy
 from evac2d.training.recipe import load_recipe
 from evac2d.training.train import run_training
 from evac2d.training.vec_env import make_vec_env
@@ -42,6 +42,8 @@ def test_pretrain_table_is_checked(tmp_path: Path) -> None:
         load_recipe(_recipe(tmp_path, pretrain='[pretrain]\nepoch = 3\n'))
     with pytest.raises(ConfigError, match=r"pretrain\.episodes.*integer >= 1"):
         load_recipe(_recipe(tmp_path, pretrain='[pretrain]\nepisodes = 0\n'))
+    with pytest.raises(ConfigError, match=r"pretrain\.workers.*integer >= 1"):
+        load_recipe(_recipe(tmp_path, pretrain='[pretrain]\nworkers = 0\n'))
     assert PretrainConfig().demonstrator == "shepherd"
     with pytest.raises(ConfigError, match=r"algorithm.*'PPO' or 'A2C' with \[pretrain\]"):
         load_recipe(_dqn_recipe(tmp_path))
@@ -84,28 +86,65 @@ def test_demonstrations_label_the_demonstrator_and_discount_returns() -> None:
 
 def test_dagger_plays_the_learner_but_labels_with_the_demonstrator() -> None:
     scenario = ScenarioConfig.from_dict({**LOCAL, "n_robots": 1})
-    always_stay = lambda obs: np.full(len(obs), 8)  # noqa: E731
+    always_stay = lambda obs, rng: np.full(len(obs), 8)  # noqa: E731
     data = collect_demonstrations(ScriptedGuide(), [scenario], "grid", episodes=1, seed=0, gamma=0.99,
                                   learner=always_stay, beta=0.0)
     # the robot never moves (the learner plays STAY), so it is truncated with the guide's labels recorded
     assert len(data) == 150 and (data.actions != 8).any()
 
 
+def _small_ppo(scenario: ScenarioConfig) -> PPO:
+    env = make_vec_env(scenario, "grid", 1, 0)
+    torch.manual_seed(0)
+    return PPO("MlpPolicy", env, rollout_buffer_class=LiveSlotRolloutBuffer, device="cpu", seed=0,
+               policy_kwargs={"features_extractor_class": LocalCnn,
+                              "features_extractor_kwargs": {"features_dim": 32, "channels": 4}, "net_arch": [32]})
+
+
+def test_dagger_episodes_are_the_same_in_worker_processes() -> None:
+    scenarios = [ScenarioConfig.from_dict({**LOCAL, "n_robots": 2, "max_cycles": 60}),
+                 ScenarioConfig.from_dict({**LOCAL, "n_robots": 1, "map": "generated", "map_seeds": [0, 10],
+                                           "max_cycles": 60})]
+    model = _small_ppo(scenarios[0])
+    learner = PolicySampler(model.policy)
+    args = ("shepherd", scenarios, "grid", 5, 100, 0.99)
+    serial = collect_demonstrations(*args, learner=learner, beta=0.5, first_episode=3)
+    parallel = collect_demonstrations(*args, learner=learner, beta=0.5, first_episode=3, workers=2)
+    for name in ("observations", "actions", "returns", "episode"):
+        np.testing.assert_array_equal(getattr(parallel, name), getattr(serial, name))
+    assert parallel.evacuated_pct == serial.evacuated_pct
+    assert sorted(set(serial.episode.tolist())) == [3, 4, 5, 6, 7]
+    # the learner played: the same episodes under the shepherd alone go elsewhere
+    alone = collect_demonstrations(*args, first_episode=3)
+    assert len(alone) != len(serial) or not np.array_equal(alone.observations, serial.observations)
+
+
+def test_the_policy_sampler_draws_from_the_policy() -> None:
+    class Uniform:
+        device = "cpu"
+
+        def get_distribution(self, obs: torch.Tensor) -> object:
+            probs = torch.tensor([[0.0, 0.75, 0.25]]).repeat(len(obs), 1)
+            return type("D", (), {"distribution": torch.distributions.Categorical(probs=probs)})()
+
+    actions = PolicySampler(Uniform())(np.zeros((4000, 3), dtype=np.float32), np.random.default_rng(0))
+    assert set(actions.tolist()) == {1, 2}
+    assert abs((actions == 1).mean() - 0.75) < 0.03
+    again = PolicySampler(Uniform())(np.zeros((4000, 3), dtype=np.float32), np.random.default_rng(0))
+    np.testing.assert_array_equal(actions, again)
+
+
 def test_cloning_fits_the_demonstrator() -> None:
     scenario = ScenarioConfig.from_dict({**LOCAL, "n_robots": 2})
     data = collect_demonstrations(ScriptedGuide(), [scenario], "grid", episodes=6, seed=0, gamma=0.99)
-    env = make_vec_env(scenario, "grid", 1, 0)
-    torch.manual_seed(0)
-    model = PPO("MlpPolicy", env, rollout_buffer_class=LiveSlotRolloutBuffer, device="cpu", seed=0,
-                policy_kwargs={"features_extractor_class": LocalCnn,
-                               "features_extractor_kwargs": {"features_dim": 32, "channels": 4}, "net_arch": [32]})
+    model = _small_ppo(scenario)
     before = accuracy_of(model.policy, data)
     stats = fit_policy(model.policy, data, epochs=40, batch_size=64, learning_rate=3e-3, value_coef=0.5,
                        rng=np.random.default_rng(0))
     after = accuracy_of(model.policy, data)
     assert after > max(before + 0.3, 0.8)
     assert stats["accuracy"] > 0.7 and np.isfinite(stats["value_mse"])
-    env.close()
+    model.get_env().close()
 
 
 def test_local_cnn_reads_the_window_from_the_space() -> None:
@@ -124,15 +163,16 @@ def test_local_cnn_reads_the_window_from_the_space() -> None:
         window_of(local_space(15).__class__(0, 1, (100,)))
 
 
-@pytest.mark.parametrize("mode", ["grid", "physics"])
-def test_training_with_pretrain_writes_the_cloned_policy_and_card(tmp_path: Path, mode: str) -> None:
+@pytest.mark.parametrize(("mode", "workers"), [("grid", 2), ("physics", 1)])
+def test_training_with_pretrain_writes_the_cloned_policy_and_card(tmp_path: Path, mode: str, workers: int) -> None:
     path = _recipe(tmp_path, mode, pretrain='[pretrain]\ndemonstrator = "guide"\nepisodes = 2\nepochs = 2\n'
-                                            'dagger_rounds = 1\ndagger_episodes = 1\n')
+                                            f'dagger_rounds = 1\ndagger_episodes = 2\nworkers = {workers}\n')
     result = run_training(path, progress_bar=False)
     run = tmp_path / f"bc_{mode}.run"
     assert (run / "pretrained.zip").is_file() and PPO.load(run / "pretrained.zip", device="cpu")
     card = json.loads((tmp_path / f"bc_{mode}.json").read_text())
     assert card["pretrain"]["config"]["demonstrator"] == "guide"
+    assert card["pretrain"]["config"]["workers"] == workers
     assert [r["round"] for r in card["pretrain"]["rounds"]] == [0, 1]
     assert all(0 <= r["evacuated_pct"] <= 100 for r in card["pretrain"]["rounds"])
     assert card["total_wall_time_s"] >= card["wall_time_s"]
