@@ -26,6 +26,9 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="workers to compare with 1 (default 2)")
     args = parser.parse_args()
     recipe = load_recipe(args.recipe)
+    if recipe.pretrain is None:
+        parser.error(f"argument --recipe: {args.recipe} has no [pretrain] table")
+    config = recipe.pretrain
     scenarios = recipe.training_scenarios
     seconds, data = {}, {}
     for workers in (1, args.workers):
@@ -45,7 +48,7 @@ def main() -> None:
         model = build_model(recipe, env)
         torch.set_num_threads(threads)
         tic = time.perf_counter()
-        fit_policy(model.policy, data[1], 1, recipe.pretrain.batch_size if recipe.pretrain else 512, 1e-3, 0.5,
+        fit_policy(model.policy, data[1], 1, config.batch_size, config.learning_rate, config.value_coef,
                    np.random.default_rng(0))
         fits[threads] = time.perf_counter() - tic
     env.close()

@@ -177,10 +177,15 @@ class Demonstrations:
 
     def join(self, other: Demonstrations, max_samples: int) -> Demonstrations:
         """This data set followed by ``other``, keeping the last ``max_samples`` rows."""
-        parts = [np.concatenate([a, b])[-max_samples:] for a, b in
-                 ((self.observations, other.observations), (self.actions, other.actions),
-                  (self.returns, other.returns), (self.episode, other.episode))]
-        return Demonstrations(*parts, evacuated_pct=self.evacuated_pct + other.evacuated_pct)
+        return Demonstrations.concatenate([self, other], max_samples)
+
+    @staticmethod
+    def concatenate(parts: Sequence[Demonstrations], max_samples: int | None = None) -> Demonstrations:
+        """``parts`` one after the other, keeping the last ``max_samples`` rows (None: all)."""
+        keep = slice(-max_samples, None) if max_samples is not None else slice(None)
+        arrays = (np.concatenate([getattr(p, name) for p in parts])[keep]
+                  for name in ("observations", "actions", "returns", "episode"))
+        return Demonstrations(*arrays, evacuated_pct=[v for p in parts for v in p.evacuated_pct])
 
 
 Actor = Callable[[np.ndarray, np.random.Generator], np.ndarray]
@@ -286,9 +291,7 @@ def _collect_in_processes(demonstrator: Any, scenarios: Sequence[ScenarioConfig]
             for lo, hi in zip(bounds, bounds[1:])]
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         parts = list(pool.map(_collect_block, jobs))
-    return Demonstrations(*(np.concatenate([getattr(p, name) for p in parts])
-                            for name in ("observations", "actions", "returns", "episode")),
-                          evacuated_pct=[v for p in parts for v in p.evacuated_pct])
+    return Demonstrations.concatenate(parts)
 
 
 def _collect_block(job: tuple[Any, ...]) -> Demonstrations:
