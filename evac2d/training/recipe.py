@@ -164,6 +164,8 @@ class TrainingRecipe:
             weights the run starts from instead of random ones: fine-tuning a shipped policy with
             other hyperparameters. Its network must fit the recipe's (observation and action
             spaces, ``net_arch``); not with ``[pretrain]``. The card records its SHA-256 and commit.
+        anchor_kl_coef: PPO only, with ``[pretrain]`` or ``init_policy``: weight of a KL penalty that
+            holds the policy near the one RL starts from (:mod:`evac2d.training.anchored`); 0: plain PPO.
         backend: ``"sb3"`` (Stable-Baselines3) or ``"rllib"`` (RLlib on Ray).
         rllib: The ``[rllib]`` table (:class:`~evac2d.training.rllib_settings.RLlibSettings`);
             set for ``backend = "rllib"`` only (defaults filled in).
@@ -188,6 +190,7 @@ class TrainingRecipe:
     max_wall_time_s: float = 0.0
     pretrain: PretrainConfig | None = None
     init_policy: str | None = None
+    anchor_kl_coef: float = 0.0
     backend: str = "sb3"
     rllib: RLlibSettings | None = None
     source: Path | None = None
@@ -232,6 +235,13 @@ class TrainingRecipe:
                 "init_policy", "the path of a saved Stable-Baselines3 model (.zip) that exists")
         require(self.init_policy is None or self.pretrain is None, "init_policy",
                 "no [pretrain] table with it (the run starts from the saved model's weights, not from a clone)")
+        require(isinstance(self.anchor_kl_coef, (int, float)) and not isinstance(self.anchor_kl_coef, bool)
+                and 0 <= self.anchor_kl_coef < float("inf"), "anchor_kl_coef", "a number >= 0 (0: plain PPO)")
+        require(self.anchor_kl_coef == 0 or (self.algorithm == "PPO" and self.backend == "sb3"), "anchor_kl_coef",
+                "0 unless algorithm = \"PPO\" (the KL penalty to the anchor is a term of PPO's loss)")
+        require(self.anchor_kl_coef == 0 or self.pretrain is not None or self.init_policy is not None,
+                "anchor_kl_coef", "0 without a [pretrain] table or init_policy (the anchor is the policy RL "
+                "starts from: the clone or the saved model)")
         if self.pretrain is not None:
             require(self.algorithm in PRETRAIN_ALGORITHMS, "algorithm",
                     f"{' or '.join(repr(a) for a in PRETRAIN_ALGORITHMS)} with [pretrain] (behaviour cloning fits "
@@ -341,8 +351,8 @@ class TrainingRecipe:
         return values
 
 
-TOP_LEVEL_KEYS = ("algorithm", "backend", "checkpoint_interval", "eval_episodes", "eval_max_cycles", "eval_seed",
-                  "hyperparameters", "init_policy", "max_wall_time_s", "mode", "n_envs", "observation", "policy",
+TOP_LEVEL_KEYS = ("algorithm", "anchor_kl_coef", "backend", "checkpoint_interval", "eval_episodes",
+                  "eval_max_cycles", "eval_seed", "hyperparameters", "init_policy", "max_wall_time_s", "mode", "n_envs", "observation", "policy",
                   "pretrain", "rllib", "scenario", "scenarios", "seed", "torch_threads", "total_steps", "tuning_seeds")
 
 

@@ -44,6 +44,7 @@ SB3_ONLY_KEYS = {
     "scenarios": "one [scenario] (a mix of scenarios is not supported with backend = \"rllib\")",
     "pretrain": "nothing (behaviour cloning is Stable-Baselines3 only)",
     "init_policy": "nothing (starting from a saved Stable-Baselines3 model is Stable-Baselines3 only)",
+    "anchor_kl_coef": "nothing (the KL penalty to the anchor is Stable-Baselines3 PPO only)",
 }
 """Top-level recipe keys refused with ``backend = "rllib"``, and what to use instead."""
 

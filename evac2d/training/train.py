@@ -216,8 +216,10 @@ def build_model(recipe: TrainingRecipe, env: ParallelVecEnv, tensorboard: bool =
     Raises:
         ConfigError: SB3 or torch refused an argument (one line naming the file).
     """
-    cls = algorithm_class(recipe.algorithm)
+    cls = model_class(recipe)
     kwargs = recipe.sb3_kwargs()
+    if recipe.anchor_kl_coef:
+        kwargs["anchor_kl_coef"] = recipe.anchor_kl_coef
     if recipe.algorithm == "DQN":
         kwargs["replay_buffer_class"] = LiveSlotReplayBuffer
     else:
@@ -229,6 +231,36 @@ def build_model(recipe: TrainingRecipe, env: ParallelVecEnv, tensorboard: bool =
         first_line = (str(error).strip().splitlines() or [type(error).__name__])[0]
         raise ConfigError(f"{_where(recipe)}Stable-Baselines3 refused the recipe's {recipe.algorithm} "
                           f"arguments: {first_line}") from None
+
+
+def model_class(recipe: TrainingRecipe) -> type[BaseAlgorithm]:
+    """The class that trains ``recipe``: its SB3 algorithm, or :class:`~evac2d.training.anchored.AnchoredPPO`."""
+    if recipe.anchor_kl_coef:
+        from evac2d.training.anchored import AnchoredPPO
+
+        return AnchoredPPO
+    return algorithm_class(recipe.algorithm)
+
+
+def _set_anchor(model: BaseAlgorithm, paths: RunPaths, resume: bool) -> None:
+    """Freeze the policy RL starts from as ``model``'s anchor, kept in ``NAME.run/anchor.zip`` for a resume."""
+    from evac2d.training.anchored import AnchoredPPO
+
+    if not isinstance(model, AnchoredPPO):
+        return
+    anchor_file = paths.run / "anchor.zip"
+    if resume:
+        if not anchor_file.is_file():
+            raise FileNotFoundError(f"cannot resume: {anchor_file} (the policy anchor_kl_coef holds the run near) "
+                                    "is missing")
+        from stable_baselines3.common.save_util import load_from_zip_file
+
+        _, params, _ = load_from_zip_file(str(anchor_file), device="cpu", print_system_info=False)
+        model.set_anchor(params["policy"])
+        return
+    model.set_anchor()
+    with atomic_output(anchor_file) as tmp:
+        model.save(str(tmp))
 
 
 @contextmanager
@@ -353,6 +385,7 @@ def _train(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, model: 
     run_start = time.perf_counter()
     init_record = init_policy_record(recipe)  # before learning: the run may write over that file
     pretrain_stats = _pretrain(recipe, paths, model, resume)
+    _set_anchor(model, paths, resume)
     model.set_logger(_make_logger(paths))
 
     checkpointer = PeriodicCheckpointCallback(paths.checkpoints, recipe.name, recipe.checkpoint_interval)
@@ -445,7 +478,7 @@ def load_checkpoint(recipe: TrainingRecipe, env: ParallelVecEnv, checkpoint: Pat
     Raises:
         ConfigError: SB3 cannot load it onto this env (e.g. the observation space changed), one line.
     """
-    cls = algorithm_class(recipe.algorithm)
+    cls = model_class(recipe)
     try:
         return cls.load(str(checkpoint), env=env, device="cpu", verbose=verbose)
     except (AssertionError, ValueError, KeyError, TypeError) as error:

@@ -181,10 +181,14 @@ def test_shipped_policy_acts_on_a_map_of_an_untrained_size(name: str, mode: str)
     assert 0 <= policy.act(obs, 0, None) < 9
 
 
-def _fine_tuning_copy(folder: Path, init: Path, learning_rate: float, net_arch: str = "[16]") -> Path:
+def _fine_tuning_copy(folder: Path, init: Path, learning_rate: float, net_arch: str = "[16]",
+                      anchor_kl_coef: float | None = None, name: str = "evacuate_grid_tuned",
+                      total_steps: int = 300) -> Path:
     """The small grid recipe without ``[pretrain]``, starting from ``init`` (``init_policy``)."""
-    text = _small_copy("evacuate_grid", folder / "base", total_steps=300).read_text(encoding="utf-8")
+    text = _small_copy("evacuate_grid", folder / "base", total_steps=total_steps).read_text(encoding="utf-8")
     lines, skipping = [f'init_policy = "{init}"'], False
+    if anchor_kl_coef is not None:
+        lines.append(f"anchor_kl_coef = {anchor_kl_coef}")
     for line in text.splitlines():
         if line.startswith("["):
             skipping = line.strip() == "[pretrain]"
@@ -196,7 +200,7 @@ def _fine_tuning_copy(folder: Path, init: Path, learning_rate: float, net_arch: 
         elif key == "policy_kwargs":
             line = f"policy_kwargs = {{ net_arch = {net_arch} }}"
         lines.append(line)
-    path = folder / "evacuate_grid_tuned.toml"
+    path = folder / f"{name}.toml"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
@@ -225,6 +229,51 @@ def test_a_run_starts_from_the_weights_of_init_policy(tmp_path: Path) -> None:
     assert card["init_policy"]["sha256"] == hashlib.sha256(init.read_bytes()).hexdigest()
     assert card["init_policy"]["card_git_commit"] == json.loads(init.with_suffix(".json").read_text())["git_commit"]
     assert "pretrain" not in card
+
+
+def test_the_anchor_holds_fine_tuning_near_the_policy_it_started_from(tmp_path: Path) -> None:
+    import csv
+
+    import torch
+    from stable_baselines3 import PPO
+
+    from evac2d.training.anchored import anchor_kl
+
+    (tmp_path / "base").mkdir()
+    init = _small_policy(tmp_path / "base")
+    start = PPO.load(init, device="cpu")
+    drift = {}
+    for coef in (0.0, 50.0):
+        recipe = _fine_tuning_copy(tmp_path, init, learning_rate=3e-3, anchor_kl_coef=coef, name=f"tuned_{coef:g}",
+                                   total_steps=1200)
+        run_training(recipe, progress_bar=False)
+        tuned = PPO.load(tmp_path / f"tuned_{coef:g}.zip", device="cpu")
+        states = torch.as_tensor(np.random.default_rng(0).random((256, *start.observation_space.shape)),
+                                 dtype=torch.float32)
+        with torch.no_grad():
+            drift[coef] = float(anchor_kl(start.policy, tuned.policy, states).mean())
+        anchor = tmp_path / f"tuned_{coef:g}.run" / "anchor.zip"
+        columns = next(csv.reader((tmp_path / f"tuned_{coef:g}.run" / "progress.csv").open()))
+        if coef:
+            assert anchor.is_file() and "train/anchor_kl" in columns
+            assert PPO.load(anchor, device="cpu").policy.state_dict().keys() == start.policy.state_dict().keys()
+        else:  # plain PPO
+            assert not anchor.exists() and "train/anchor_kl" not in columns
+    assert drift[50.0] < 0.5 * drift[0.0], drift
+
+
+def test_anchor_kl_coef_errors_name_the_key(tmp_path: Path) -> None:
+    from evac2d.config import ConfigError
+    from evac2d.training.recipe import recipe_from_dict
+
+    base = {"algorithm": "PPO", "mode": "grid", "total_steps": 100, "scenario": {}}
+    with pytest.raises(ConfigError, match=r"'anchor_kl_coef': -1; valid: a number >= 0"):
+        recipe_from_dict({**base, "anchor_kl_coef": -1})
+    with pytest.raises(ConfigError, match=r"'anchor_kl_coef'.*without a \[pretrain\] table or init_policy"):
+        recipe_from_dict({**base, "anchor_kl_coef": 1.0})
+    with pytest.raises(ConfigError, match=r"'anchor_kl_coef'.*unless algorithm = \"PPO\""):
+        recipe_from_dict({**base, "algorithm": "DQN", "anchor_kl_coef": 1.0})
+    assert recipe_from_dict({**base, "anchor_kl_coef": 0}).anchor_kl_coef == 0
 
 
 def test_init_policy_errors_name_the_key(tmp_path: Path) -> None:
