@@ -30,17 +30,27 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import PPO
-from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
 
-def anchor_kl(anchor: ActorCriticPolicy, policy: ActorCriticPolicy, observations: th.Tensor) -> th.Tensor:
-    """Per-state ``KL(anchor || policy)`` of the action distributions (gradient flows into ``policy`` only)."""
+def action_distribution(policy: ActorCriticPolicy, observations: th.Tensor) -> th.distributions.Distribution:
+    """The torch distribution of ``policy``'s actions in ``observations`` (its actor only, not the critic)."""
+    features = BasePolicy.extract_features(policy, observations, policy.pi_features_extractor)  # as get_distribution
+    return policy._get_action_dist_from_latent(policy.mlp_extractor.forward_actor(features)).distribution
+
+
+def anchor_kl(anchor: ActorCriticPolicy, target: th.distributions.Distribution | ActorCriticPolicy,
+              observations: th.Tensor) -> th.Tensor:
+    """Per-state ``KL(anchor || target)``; ``target`` a policy or its distribution in ``observations``.
+
+    The gradient flows into ``target`` only.
+    """
     with th.no_grad():
-        target = anchor.get_distribution(observations).distribution
-    current = policy.get_distribution(observations).distribution
-    kl = th.distributions.kl_divergence(target, current)
+        reference = action_distribution(anchor, observations)
+    current = action_distribution(target, observations) if isinstance(target, ActorCriticPolicy) else target
+    kl = th.distributions.kl_divergence(reference, current)
     return kl.sum(dim=-1) if kl.ndim > 1 else kl
 
 
@@ -94,8 +104,17 @@ class AnchoredPPO(PPO):
                 actions = rollout_data.actions
                 if isinstance(self.action_space, spaces.Discrete):
                     actions = rollout_data.actions.long().flatten()
-                values, log_prob, entropy = self.policy.evaluate_actions(rollout_data.observations, actions)
-                values = values.flatten()
+                # SB3's policy.evaluate_actions, keeping the distribution for the anchor term
+                features = self.policy.extract_features(rollout_data.observations)
+                if self.policy.share_features_extractor:
+                    latent_pi, latent_vf = self.policy.mlp_extractor(features)
+                else:
+                    latent_pi = self.policy.mlp_extractor.forward_actor(features[0])
+                    latent_vf = self.policy.mlp_extractor.forward_critic(features[1])
+                distribution = self.policy._get_action_dist_from_latent(latent_pi)
+                log_prob = distribution.log_prob(actions)
+                values = self.policy.value_net(latent_vf).flatten()
+                entropy = distribution.entropy()
                 advantages = rollout_data.advantages
                 if self.normalize_advantage and len(advantages) > 1:
                     advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
@@ -113,7 +132,7 @@ class AnchoredPPO(PPO):
                 value_losses.append(value_loss.item())
                 entropy_loss = -th.mean(-log_prob) if entropy is None else -th.mean(entropy)
                 entropy_losses.append(entropy_loss.item())
-                kl_to_anchor = anchor_kl(self.anchor, self.policy, rollout_data.observations).mean()
+                kl_to_anchor = anchor_kl(self.anchor, distribution.distribution, rollout_data.observations).mean()
                 anchor_kls.append(kl_to_anchor.item())
                 loss = (policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
                         + self.anchor_kl_coef * kl_to_anchor)
