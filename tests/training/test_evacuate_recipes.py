@@ -262,6 +262,26 @@ def test_the_anchor_holds_fine_tuning_near_the_policy_it_started_from(tmp_path: 
     assert drift[50.0] < 0.5 * drift[0.0], drift
 
 
+def test_a_resumed_anchored_run_keeps_its_anchor(tmp_path: Path) -> None:
+    import torch
+    from stable_baselines3 import PPO
+
+    from tests.training.test_runs import FailAt
+
+    (tmp_path / "base").mkdir()
+    init = _small_policy(tmp_path / "base")
+    recipe = _fine_tuning_copy(tmp_path, init, learning_rate=3e-3, anchor_kl_coef=1.0, total_steps=3000)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        run_training(recipe, progress_bar=False, callbacks=[FailAt(2000)])
+    resumed = run_training(recipe, resume=True, progress_bar=False)
+    assert resumed.card["resumed_from_steps"] > 0 and resumed.steps >= 3000
+    start = PPO.load(tmp_path / "evacuate_grid_tuned.run" / "anchor.zip", device="cpu").policy.state_dict()
+    anchor = resumed.model.anchor.state_dict()
+    assert all(torch.equal(anchor[k], start[k]) for k in start)
+    tuned = resumed.model.policy.state_dict()
+    assert any(not torch.equal(tuned[k], start[k]) for k in start)
+
+
 def test_anchor_kl_coef_errors_name_the_key(tmp_path: Path) -> None:
     from evac2d.config import ConfigError
     from evac2d.training.recipe import recipe_from_dict
