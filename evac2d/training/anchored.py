@@ -1,8 +1,8 @@
 """PPO held near the policy it started from: a KL penalty to a frozen anchor.
 
-Fine-tuning a cloned guide with PPO can erase what the clone learned where
-the reward is sparse (a robot that waits in a one-cell passage earns
-nothing for many turns). :class:`AnchoredPPO` adds to PPO's loss
+Fine-tuning a cloned guide with PPO can erase what the clone learned (in
+the grid, 601 k PPO turns took a clone from 93.64 to 88.50 % on layout_1,
+see the README). :class:`AnchoredPPO` adds to PPO's loss
 
     anchor_kl_coef * mean over the minibatch of KL(anchor(s) || policy(s))
 
@@ -16,7 +16,7 @@ toward the anchor's in every state the policy visits, as strongly as
 normalised, so the coefficient is on the scale of the policy loss).
 
 Everything else is Stable-Baselines3 2.9's ``PPO.train`` unchanged (the loop
-below follows it line for line); the card's ``progress.csv`` gains
+below follows it line for line); the run's ``progress.csv`` gains
 ``train/anchor_kl``. The anchor is not saved in the policy zip (it is the
 run's ``anchor.zip``), so ``PPO.load`` loads the result as a plain PPO.
 """

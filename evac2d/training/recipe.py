@@ -352,8 +352,9 @@ class TrainingRecipe:
 
 
 TOP_LEVEL_KEYS = ("algorithm", "anchor_kl_coef", "backend", "checkpoint_interval", "eval_episodes",
-                  "eval_max_cycles", "eval_seed", "hyperparameters", "init_policy", "max_wall_time_s", "mode", "n_envs", "observation", "policy",
-                  "pretrain", "rllib", "scenario", "scenarios", "seed", "torch_threads", "total_steps", "tuning_seeds")
+                  "eval_max_cycles", "eval_seed", "hyperparameters", "init_policy", "max_wall_time_s", "mode",
+                  "n_envs", "observation", "policy", "pretrain", "rllib", "scenario", "scenarios", "seed",
+                  "torch_threads", "total_steps", "tuning_seeds")
 
 
 def recipe_from_dict(values: Mapping[str, Any], source: Path | None = None) -> TrainingRecipe:

@@ -12,7 +12,9 @@
   steps (each a complete policy that ``DQN.load`` loads) and, for DQN, the
   latest replay buffer ``paper_baseline_dqn_replay_buffer_<steps>_steps.pkl``;
   ``run.json`` records the algorithm, policy and mode, which a resumed run
-  must keep.
+  must keep; with ``anchor_kl_coef``, ``anchor.zip`` is the policy RL
+  started from, which the KL penalty holds it near
+  (:mod:`evac2d.training.anchored`).
 
 A fresh run refuses to replace an earlier run's folder unless told to
 (``overwrite=True``, ``evac2d train --overwrite``), which moves it aside to
