@@ -282,7 +282,7 @@ def test_a_resumed_anchored_run_keeps_its_anchor(tmp_path: Path) -> None:
     assert any(not torch.equal(tuned[k], start[k]) for k in start)
 
 
-def test_anchor_kl_coef_errors_name_the_key(tmp_path: Path) -> None:
+def test_anchor_kl_coef_errors_name_the_key() -> None:
     from evac2d.config import ConfigError
     from evac2d.training.recipe import recipe_from_dict
 
