@@ -41,15 +41,14 @@ def action_distribution(policy: ActorCriticPolicy, observations: th.Tensor) -> t
     return policy._get_action_dist_from_latent(policy.mlp_extractor.forward_actor(features)).distribution
 
 
-def anchor_kl(anchor: ActorCriticPolicy, target: th.distributions.Distribution | ActorCriticPolicy,
+def anchor_kl(anchor: ActorCriticPolicy, current: th.distributions.Distribution,
               observations: th.Tensor) -> th.Tensor:
-    """Per-state ``KL(anchor || target)``; ``target`` a policy or its distribution in ``observations``.
+    """Per-state ``KL(anchor || current)``, ``current`` the action distribution of the policy in ``observations``.
 
-    The gradient flows into ``target`` only.
+    The gradient flows into ``current`` only.
     """
     with th.no_grad():
         reference = action_distribution(anchor, observations)
-    current = action_distribution(target, observations) if isinstance(target, ActorCriticPolicy) else target
     kl = th.distributions.kl_divergence(reference, current)
     return kl.sum(dim=-1) if kl.ndim > 1 else kl
 

@@ -237,7 +237,7 @@ def test_the_anchor_holds_fine_tuning_near_the_policy_it_started_from(tmp_path: 
     import torch
     from stable_baselines3 import PPO
 
-    from evac2d.training.anchored import anchor_kl
+    from evac2d.training.anchored import action_distribution, anchor_kl
 
     (tmp_path / "base").mkdir()
     init = _small_policy(tmp_path / "base")
@@ -251,7 +251,7 @@ def test_the_anchor_holds_fine_tuning_near_the_policy_it_started_from(tmp_path: 
         states = torch.as_tensor(np.random.default_rng(0).random((256, *start.observation_space.shape)),
                                  dtype=torch.float32)
         with torch.no_grad():
-            drift[coef] = float(anchor_kl(start.policy, tuned.policy, states).mean())
+            drift[coef] = float(anchor_kl(start.policy, action_distribution(tuned.policy, states), states).mean())
         anchor = tmp_path / f"tuned_{coef:g}.run" / "anchor.zip"
         columns = next(csv.reader((tmp_path / f"tuned_{coef:g}.run" / "progress.csv").open()))
         if coef:
