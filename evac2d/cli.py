@@ -180,7 +180,8 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
 
     Unless ``--set observation=...`` names a kind, a learned policy whose
     observations are ``local`` vectors of the scenario's window runs with
-    ``observation = "local"`` (and ``compass`` and ``exit_view`` as the vector's length says), and one trained on
+    ``observation = "local"`` (and ``compass``, ``exit_view`` and ``claim`` as the vector's length says), and one
+    trained on
     the ``paper_ego`` grid
     (values up to :data:`~evac2d.envs.observations.EGO`) with
     ``"paper_ego"``; every other policy runs with the scenario as given.
@@ -194,7 +195,8 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
     if space is not None and not named:
         layout = local_layout(space.shape[0]) if len(space.shape) == 1 else None
         if layout is not None and layout.window == config.window:
-            chosen = {"observation": "local", "compass": layout.compass, "exit_view": layout.exit_view}
+            chosen = {"observation": "local", "compass": layout.compass, "exit_view": layout.exit_view,
+                      "claim": layout.claim}
         elif len(space.shape) == 2 and float(space.high.max()) == EGO:
             chosen = {"observation": "paper_ego"}
     if any(getattr(config, key) != value for key, value in chosen.items()):

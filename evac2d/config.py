@@ -258,6 +258,9 @@ class ScenarioConfig:
             ``needy_distance`` and ``exit_distance`` planes (4 numbers; ``local`` only).
         exit_view: Add to the ``local`` observation a plane of the cells from which an exit is
             in sight within vision (``local`` only).
+        claim: Add to the ``local`` observation a plane of the walking distance to the unattended
+            humans the observer claims (it is the nearest free robot to them) and their number
+            (``local`` only).
         map_seeds: ``[first, last)`` generator seeds of ``map = "generated"``;
             each episode draws one seed from the range.
         time_limit_s: Physics mode: truncate after this much simulated time
@@ -287,6 +290,7 @@ class ScenarioConfig:
     window: int = 15
     compass: bool = False
     exit_view: bool = False
+    claim: bool = False
     map_seeds: tuple[int, int] = (0, 1000)
     time_limit_s: float = 0.0
     generator: GeneratorParams = field(default_factory=GeneratorParams)
@@ -334,6 +338,11 @@ class ScenarioConfig:
             raise ConfigError(f"invalid value for 'exit_view': true, but the exit view is a plane of the 'local' "
                               f"observation and the observation is {self.observation!r}; valid: "
                               "observation = 'local', or exit_view = false")
+        _require(isinstance(self.claim, (bool, np.bool_)), "claim", self.claim, "true or false")
+        if self.claim and self.observation != "local":
+            raise ConfigError(f"invalid value for 'claim': true, but the claim is a plane of the 'local' "
+                              f"observation and the observation is {self.observation!r}; valid: "
+                              "observation = 'local', or claim = false")
         seeds = self.map_seeds
         if isinstance(seeds, (list, tuple, np.ndarray)):
             object.__setattr__(self, "map_seeds", seeds := tuple(_plain_number(v) for v in seeds))

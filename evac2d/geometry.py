@@ -397,3 +397,18 @@ def move_distance_field(walls: np.ndarray, sources: np.ndarray) -> np.ndarray:
     graph = _floor_graph(np.ascontiguousarray(walls, dtype=bool).tobytes(), shape)
     field = dijkstra(graph, directed=True, indices=np.unique(sources), min_only=True)
     return np.asarray(field).reshape(shape)
+
+
+def move_distance_rows(walls: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    """Moves from each of ``sources`` to every cell, one row per source (8 directions, walls block).
+
+    Args:
+        walls: ``(rows, cols)`` bool wall mask.
+        sources: Flat indices of the source cells.
+
+    Returns:
+        ``(len(sources), rows * cols)`` float array; rows as :func:`move_distance_field` of one source, flat.
+    """
+    graph = _floor_graph(np.ascontiguousarray(walls, dtype=bool).tobytes(), walls.shape)
+    return np.asarray(dijkstra(graph, directed=True, indices=np.asarray(sources))).reshape(len(sources), -1)
+

@@ -212,3 +212,15 @@ def test_move_distance_field_goes_round_walls_and_marks_unreachable_cells() -> N
     assert field[0, 2] == 4                                    # (1, 0), (2, 1) under the wall, (1, 2), (0, 2)
     assert np.isinf(field[4]).all() and np.isinf(field[walls]).all()
     assert np.isinf(move_distance_field(walls, np.array([], dtype=np.int64))).all()
+
+
+def test_move_distance_rows_are_the_fields_of_each_source() -> None:
+    from evac2d.geometry import move_distance_field, move_distance_rows
+
+    grid_map = load_map("layout_3")
+    walls = grid_map.walls
+    sources = np.flatnonzero(~walls.ravel())[[0, 7, 40, 41]]
+    rows = move_distance_rows(walls, sources)
+    assert rows.shape == (4, walls.size)
+    for row, source in zip(rows, sources):
+        assert np.array_equal(row, move_distance_field(walls, np.array([source])).ravel())

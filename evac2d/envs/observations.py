@@ -28,7 +28,8 @@
 
   Missing entries are zero with flag 0 (padding), nearest first.
 
-``local`` layout. The first ``7 * window * window`` entries (8 with ``exit_view``) are the planes
+``local`` layout. The first ``7 * window * window`` entries (one more plane each with ``exit_view`` and
+``claim``) are the planes
 of :data:`LOCAL_CHANNELS`, each ``window`` x ``window`` in row-major order
 (row 0 at the top, the observer's cell at the centre ``(window // 2,
 window // 2)``), planes in this order:
@@ -63,6 +64,21 @@ With ``exit_view = true`` (a scenario field) an eighth plane follows them:
      not (the line of sight crosses the wall row), which the walls and exits
      planes show only indirectly.
 
+With ``claim = true`` (a scenario field) a plane follows them (the eighth, or
+the ninth with the exit view):
+
+  ``claim_distance``: moves (8 directions, walls block) to the nearest of the
+  humans the observer *claims*, over the scale of ``needy_distance``, clipped
+  to 1; 1 where it claims nobody, on walls and outside the map. The
+  unattended humans (needy, following no robot) are dealt to the *free*
+  robots (inside, nobody following them): each to the free robot nearest to
+  it by walking distance, the lowest index among equally near ones.
+  Robots that lead a group claim nobody. So of several idle robots exactly
+  one sees the way to each unattended human, the rule of the scripted
+  shepherd's claims in its simplest form (the shepherd also weighs depth and
+  keeps claims from round to round), which the needy-distance plane, the
+  same for every robot, does not tell.
+
 Then the :data:`LOCAL_GLOBALS`: the fraction of humans still inside, the
 share of the episode's budget used (:attr:`EpisodeClock.fraction_used
 <evac2d.engines.base.EpisodeClock.fraction_used>`: turns of ``max_cycles`` or
@@ -71,7 +87,8 @@ and the observer's followers as fractions of all humans, the
 observer's position over the map's width and height (its centre, in [0, 1]),
 and its heading (the unit direction ``(x, y)`` of its last move, zero after
 standing still). The heading and the compass below are in [-1, 1], all
-other entries in [0, 1].
+other entries in [0, 1]. With ``claim = true`` the :data:`CLAIM_GLOBALS` come
+last: the humans the observer claims, over all humans, in [0, 1].
 
 With ``compass = true`` (a scenario field) the :data:`COMPASS_GLOBALS` follow:
 the unit direction ``(x, y)`` of the move (of 8, from the observer's cell)
@@ -103,6 +120,7 @@ observation and next observation), against 400 B for ``paper``.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -110,7 +128,7 @@ from gymnasium import spaces
 
 from evac2d.actions import ACTION_OFFSETS, STAY
 from evac2d.engines.base import EXIT, HUMAN, ROBOT, WALL, Engine
-from evac2d.geometry import cells_of_points, exit_distance_field, exit_view, move_distance_field
+from evac2d.geometry import cells_of_points, exit_distance_field, exit_view, move_distance_field, move_distance_rows
 from evac2d.maps import GridMap
 
 N_EXITS = 4
@@ -129,6 +147,11 @@ LOCAL_GLOBALS = ("humans_inside", "time_used", "needy", "followers", "x", "y", "
 """The global numbers after the planes of the ``local`` observation, in order."""
 COMPASS_GLOBALS = ("needy_x", "needy_y", "exit_x", "exit_y")
 """The global numbers appended with ``compass = true``, in order."""
+CLAIM_CHANNEL = "claim_distance"
+"""The plane appended with ``claim = true`` (after the exit view's)."""
+CLAIM_GLOBALS = ("claimed",)
+"""The global numbers appended with ``claim = true`` (after the compass), in order. One number: with two, the
+vector of window 15 with the exit view and the claim would be as long as that of window 17 with the compass."""
 _PLANE_CODES = np.array([WALL, EXIT, HUMAN, ROBOT], dtype=np.uint8).reshape(4, 1, 1)
 """The cell code behind each of the first four planes (grid mode: the planes are the code grid)."""
 
@@ -152,43 +175,51 @@ class LocalLayout(NamedTuple):
     window: int
     compass: bool
     exit_view: bool
+    claim: bool = False
 
 
-def local_channels(exit_view: bool = False) -> tuple[str, ...]:
-    """The planes of the ``local`` observation, in order (with the ``exit_view`` plane or not)."""
-    return LOCAL_CHANNELS + ((EXIT_VIEW_CHANNEL,) if exit_view else ())
+def local_channels(exit_view: bool = False, claim: bool = False) -> tuple[str, ...]:
+    """The planes of the ``local`` observation, in order (with the ``exit_view`` and ``claim`` planes or not)."""
+    return LOCAL_CHANNELS + ((EXIT_VIEW_CHANNEL,) if exit_view else ()) + ((CLAIM_CHANNEL,) if claim else ())
 
 
-def local_planes_size(window: int, exit_view: bool = False) -> int:
+def local_planes_size(window: int, exit_view: bool = False, claim: bool = False) -> int:
     """Entries of the ``local`` planes (before the globals) for a ``window`` x ``window`` window."""
-    return len(local_channels(exit_view)) * window * window
+    return len(local_channels(exit_view, claim)) * window * window
 
 
-def local_size(window: int, compass: bool = False, exit_view: bool = False) -> int:
-    """Length of the ``local`` observation vector for a ``window`` x ``window`` window (compass, exit view)."""
-    return local_planes_size(window, exit_view) + len(LOCAL_GLOBALS) + (len(COMPASS_GLOBALS) if compass else 0)
+def local_globals(compass: bool = False, claim: bool = False) -> tuple[str, ...]:
+    """The global numbers of the ``local`` observation, in order (with the compass and the claim or not)."""
+    return LOCAL_GLOBALS + (COMPASS_GLOBALS if compass else ()) + (CLAIM_GLOBALS if claim else ())
+
+
+def local_size(window: int, compass: bool = False, exit_view: bool = False, claim: bool = False) -> int:
+    """Length of the ``local`` observation vector for a ``window`` x ``window`` window (compass, exit view, claim)."""
+    return local_planes_size(window, exit_view, claim) + len(local_globals(compass, claim))
 
 
 def local_layout(size: int) -> LocalLayout | None:
-    """The window, compass and exit view of a ``local`` observation vector of ``size`` entries, or None.
+    """The window, compass, exit view and claim of a ``local`` observation vector of ``size`` entries, or None.
 
-    The four combinations never share a length for odd windows (7 and 8
-    planes of odd squares differ by an odd number, the compass adds 4).
+    No two of the eight combinations share a length for the odd windows of 5
+    to 63 cells that a scenario allows (a test checks it).
     """
-    for view in (False, True):
-        for compass in (False, True):
-            n_planes = size - local_size(0, compass, view)
-            window = math.isqrt(max(n_planes // len(local_channels(view)), 0))
-            if n_planes > 0 and window % 2 == 1 and local_planes_size(window, view) == n_planes:
-                return LocalLayout(window, compass, view)
+    for claim in (False, True):
+        for view in (False, True):
+            for compass in (False, True):
+                n_planes = size - local_size(0, compass, view, claim)
+                n_channels = len(local_channels(view, claim))
+                window = math.isqrt(max(n_planes // n_channels, 0))
+                if n_planes > 0 and window % 2 == 1 and local_planes_size(window, view, claim) == n_planes:
+                    return LocalLayout(window, compass, view, claim)
     return None
 
 
-def local_space(window: int, compass: bool = False, exit_view: bool = False) -> spaces.Box:
+def local_space(window: int, compass: bool = False, exit_view: bool = False, claim: bool = False) -> spaces.Box:
     """The ``local`` observation space: float32, [0, 1] except the heading's and the compass's [-1, 1]."""
-    low = np.zeros(local_size(window, compass, exit_view), dtype=np.float32)
-    first_signed = local_planes_size(window, exit_view) + LOCAL_GLOBALS.index("heading_x")
-    low[first_signed:] = -1.0
+    low = np.zeros(local_size(window, compass, exit_view, claim), dtype=np.float32)
+    first_signed = local_planes_size(window, exit_view, claim) + LOCAL_GLOBALS.index("heading_x")
+    low[first_signed:first_signed + 2 + (len(COMPASS_GLOBALS) if compass else 0)] = -1.0
     return spaces.Box(low=low, high=np.ones_like(low), dtype=np.float32)
 
 
@@ -196,27 +227,27 @@ def split_local(obs: Any, window: int) -> tuple[Any, Any]:
     """Split ``local`` observations into planes and globals.
 
     Args:
-        obs: ``(..., local_size(window, compass, exit_view))`` numpy array or torch tensor, with or without
-            the compass and the exit view.
+        obs: ``(..., local_size(window, compass, exit_view, claim))`` numpy array or torch tensor, with or
+            without the compass, the exit view and the claim.
         window: The window side the observations were built with.
 
     Returns:
         ``(planes (..., n_planes, window, window), globals (..., n))``, views where possible; ``n_planes``
-        is ``len(LOCAL_CHANNELS)``, plus 1 with the exit view; ``n`` is ``len(LOCAL_GLOBALS)``, plus
-        ``len(COMPASS_GLOBALS)`` with the compass.
+        is ``len(local_channels(exit_view, claim))``, ``n`` is ``len(local_globals(compass, claim))``.
 
     Raises:
-        ValueError: The last dimension is no ``local_size(window, compass, exit_view)``.
+        ValueError: The last dimension is no ``local_size(window, compass, exit_view, claim)``.
     """
     layout = local_layout(int(obs.shape[-1]))
     if layout is None or layout.window != window:
         raise ValueError(f"obs must end in a dimension of local_size(window={window}) = {local_size(window)} "
                          f"(with the compass {local_size(window, True)}, with the exit view "
-                         f"{local_size(window, False, True)}, with both {local_size(window, True, True)}), "
+                         f"{local_size(window, False, True)}, with both {local_size(window, True, True)}; "
+                         f"the claim adds {local_size(window, claim=True) - local_size(window)}), "
                          f"got shape {tuple(obs.shape)}")
-    n_planes = local_planes_size(window, layout.exit_view)
+    n_planes = local_planes_size(window, layout.exit_view, layout.claim)
     lead = tuple(obs.shape[:-1])
-    n_channels = len(local_channels(layout.exit_view))
+    n_channels = len(local_channels(layout.exit_view, layout.claim))
     return obs[..., :n_planes].reshape(*lead, n_channels, window, window), obs[..., n_planes:]
 
 
@@ -243,7 +274,8 @@ def observation_space(kind: str, engine: Engine) -> spaces.Space:
     if kind == "paper_ego":
         return paper_ego_space(engine.grid_map.shape)
     if kind == "local":
-        return local_space(engine.config.window, engine.config.compass, engine.config.exit_view)
+        return local_space(engine.config.window, engine.config.compass, engine.config.exit_view,
+                           engine.config.claim)
     if kind == "continuous" and engine.mode == "physics":
         return continuous_space()
     if kind not in KINDS:
@@ -289,6 +321,30 @@ def paper_ego_observation(engine, robot: int) -> np.ndarray:  # type: ignore[no-
 # ------------------------------------------------------------------ local
 _LAYER_CACHE: dict[tuple[bytes, tuple[int, int], tuple, int], np.ndarray] = {}
 _LAYER_CACHE_SIZE = 64
+_FIELD_CACHE_SIZE = 2048
+"""Walking-distance fields from single cells one observer keeps (the claim plane's), at most."""
+_ALL_PAIRS_MAX = 1200
+"""Floor cells up to which the claim plane's distances come from one all-pairs table (40 x 30 cells: 9 MB)."""
+
+
+@lru_cache(maxsize=8)
+def _all_pairs_cached(walls_bytes: bytes, shape: tuple[int, int]) -> np.ndarray:
+    walls = np.frombuffer(walls_bytes, dtype=bool).reshape(shape)
+    n = walls.size
+    table = np.full((n, n), np.inf, dtype=np.float32)
+    floor = np.flatnonzero(~walls.ravel())
+    if len(floor):
+        table[floor] = move_distance_rows(walls, floor)
+    table.setflags(write=False)
+    return table
+
+
+def all_pairs_moves(walls: np.ndarray) -> np.ndarray:
+    """``(cells, cells)`` float32 moves between every two flat cells (8 directions, walls block; inf from walls).
+
+    Cached per wall layout (read-only).
+    """
+    return _all_pairs_cached(np.ascontiguousarray(walls, dtype=bool).tobytes(), walls.shape)
 
 
 def distance_scale(exit_field: np.ndarray) -> float:
@@ -340,9 +396,10 @@ class LocalObserver:
         self.half = self.window // 2
         self.compass = bool(engine.config.compass)
         self.exit_view = bool(engine.config.exit_view)
-        self.size = local_size(self.window, self.compass, self.exit_view)
-        self._n_planes = local_planes_size(self.window, self.exit_view)
-        self._n_channels = len(local_channels(self.exit_view))
+        self.claim = bool(engine.config.claim)
+        self.size = local_size(self.window, self.compass, self.exit_view, self.claim)
+        self._n_planes = local_planes_size(self.window, self.exit_view, self.claim)
+        self._n_channels = len(local_channels(self.exit_view, self.claim))
         self._map: GridMap | None = None
         self._layers = np.zeros((0, 0, 0), dtype=np.float32)
         self._padded_codes = np.zeros((0, 0), dtype=np.uint8)
@@ -351,6 +408,12 @@ class LocalObserver:
         self._needy_key: bytes | None = None
         self._needy_plane = np.ones((0, 0), dtype=np.float32)
         self._view_plane = np.zeros((0, 0), dtype=np.float32)
+        self._claims_key: bytes | None = None
+        self._claims: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._fields: dict[int, np.ndarray] = {}
+        self._all_pairs: np.ndarray | None = None
+        self._claim_plane = np.ones((0, 0), dtype=np.float32)
+        self._no_claim = np.ones((0, 0), dtype=np.float32)
 
     def _refresh(self, grid_map: GridMap) -> None:
         """Planes of a new map (an episode with other doors, or another map)."""
@@ -364,6 +427,12 @@ class LocalObserver:
         self._scale = distance_scale(exit_distance_field(grid_map))
         self._needy_key = None
         self._needy_plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
+        self._claims_key = None
+        self._fields = {}
+        self._all_pairs = None
+        self._claim_plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
+        self._no_claim = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
+        self._no_claim.setflags(write=False)
         self._map = grid_map
 
     def _humans(self, robot: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -383,6 +452,66 @@ class LocalObserver:
             self._needy_plane[h:h + rows, h:h + cols] = np.minimum(field, 1.0)
             self._needy_key = key
         return self._needy_plane
+
+    def _moves_from(self, cell: int) -> np.ndarray:
+        """Flat float32 moves from the flat ``cell`` to every cell of the map (cached per map).
+
+        Maps of at most :data:`_ALL_PAIRS_MAX` floor cells get every floor cell's
+        field at once (one SciPy call, cached per wall layout); larger ones one
+        field per cell asked for.
+        """
+        if self._all_pairs is None and int((~self._map.walls).sum()) <= _ALL_PAIRS_MAX:
+            self._all_pairs = all_pairs_moves(self._map.walls)
+        if self._all_pairs is not None:
+            return self._all_pairs[cell]
+        field = self._fields.get(cell)
+        if field is None:
+            if len(self._fields) >= _FIELD_CACHE_SIZE:
+                self._fields.clear()
+            walls = self._map.walls
+            field = self._fields[cell] = move_distance_field(walls, np.array([cell])).astype(np.float32).ravel()
+        return field
+
+    def _claims_of(self, robot: int, unattended_flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The flat cells of the unattended humans ``robot`` claims, and its padded ``claim_distance`` plane.
+
+        Cached per scene (free robots, robot cells, unattended cells), so the
+        robots of one turn share the deal. See ``claim_distance`` in the module
+        docstring.
+
+        Args:
+            robot: The observer.
+            unattended_flat: Flat cells of the unattended humans, one entry per human.
+        """
+        engine = self.engine
+        grid_map = self._map
+        inside = np.asarray(engine.robot_inside, dtype=bool)
+        following = engine.human_follows[np.asarray(engine.human_inside, dtype=bool)]
+        free_mask = inside.copy()
+        free_mask[following[following >= 0]] = False
+        free = np.flatnonzero(free_mask)
+        robot_rows, robot_cols = cells_of_points(engine.robot_xy[free], grid_map.cell_size_m, grid_map.shape)
+        robot_flat = robot_rows * grid_map.shape[1] + robot_cols
+        key = b"".join(a.tobytes() for a in (free, robot_flat, unattended_flat))
+        if key != self._claims_key:
+            self._claims_key, self._claims = key, {}
+            if len(free) and len(unattended_flat):
+                fields = np.stack([self._moves_from(int(c)) for c in unattended_flat])  # (humans, cells)
+                to_robots = fields[:, robot_flat]                                      # (humans, free robots)
+                nearest = np.argmin(to_robots, axis=1)  # the first of equals: the lowest index
+                reachable = np.isfinite(to_robots[np.arange(len(nearest)), nearest])
+                for k in np.unique(nearest[reachable]):
+                    mine = reachable & (nearest == k)
+                    self._claims[int(free[k])] = (unattended_flat[mine], fields[mine].min(axis=0))
+        claimed = self._claims.get(robot)
+        if claimed is None:
+            return np.zeros(0, dtype=np.int64), self._no_claim
+        cells, moves = claimed
+        plane = self._claim_plane
+        rows, cols = grid_map.shape
+        h = self.half
+        plane[h:h + rows, h:h + cols] = np.minimum(moves.reshape(rows, cols) / (2.0 * self._scale), 1.0)
+        return cells, plane
 
     def _mark(self, plane: np.ndarray, xy: np.ndarray, r0: int, c0: int, inv_cell: float) -> None:
         """Set ``plane`` to 1 on the window cells holding the points ``xy``."""
@@ -450,6 +579,11 @@ class LocalObserver:
         if self.exit_view:
             planes[7] = self._view_plane[r0:r0 + w, c0:c0 + w]
         n_humans = engine.config.n_humans
+        if self.claim:
+            unattended = needy & (engine.human_follows[np.asarray(engine.human_inside, dtype=bool)] < 0)
+            claimed, plane = self._claims_of(robot, rows[unattended] * grid_map.shape[1] + cols[unattended])
+            planes[-1] = plane[r0:r0 + w, c0:c0 + w]
+            g[-1] = len(claimed) / n_humans if n_humans else 0.0
         if n_humans:
             g[0] = n_inside / n_humans
             g[2] = int(needy.sum()) / n_humans

@@ -106,7 +106,8 @@ def observation_hint(shape: tuple[int, ...]) -> str:
         if layout is not None:
             return (f'--set observation="local" --set window={layout.window}'
                     + (" --set compass=true" if layout.compass else "")
-                    + (" --set exit_view=true" if layout.exit_view else ""))
+                    + (" --set exit_view=true" if layout.exit_view else "")
+                    + (" --set claim=true" if layout.claim else ""))
         return '--set observation="continuous", in the physics mode'
     return f"valid kinds: {', '.join(KINDS)}"
 

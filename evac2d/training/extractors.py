@@ -40,7 +40,7 @@ def window_of(space: spaces.Box) -> int:
 
 
 def layout_of(space: spaces.Box) -> LocalLayout:
-    """The window, compass and exit view of a ``local`` observation space (from its length).
+    """The window, compass, exit view and claim of a ``local`` observation space (from its length).
 
     Raises:
         ValueError: The space is not a flat ``local`` observation space.
@@ -73,7 +73,7 @@ class LocalCnn(BaseFeaturesExtractor):
         super().__init__(observation_space, features_dim)
         layout = layout_of(observation_space)
         self.window = layout.window
-        n_channels = len(local_channels(layout.exit_view))
+        n_channels = len(local_channels(layout.exit_view, layout.claim))
         self.cnn = nn.Sequential(
             nn.Conv2d(n_channels, channels, 3, padding=1), nn.ReLU(),
             nn.Conv2d(channels, 2 * channels, 3, stride=2), nn.ReLU(),
@@ -82,7 +82,7 @@ class LocalCnn(BaseFeaturesExtractor):
         )
         with torch.no_grad():
             n_flat = self.cnn(torch.zeros(1, n_channels, self.window, self.window)).shape[1]
-        n_globals = observation_space.shape[0] - local_planes_size(self.window, layout.exit_view)
+        n_globals = observation_space.shape[0] - local_planes_size(self.window, layout.exit_view, layout.claim)
         self.linear = nn.Sequential(nn.Linear(n_flat + n_globals, features_dim), nn.ReLU())
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:

@@ -11,6 +11,7 @@ from evac2d.engines.base import HUMAN, ROBOT
 from evac2d.engines.grid import GridEngine
 from evac2d.engines.physics import PhysicsEngine
 from evac2d.envs.observations import (
+    CLAIM_GLOBALS,
     COMPASS_GLOBALS,
     EGO,
     LOCAL_CHANNELS,
@@ -28,6 +29,8 @@ from evac2d.envs.pettingzoo import physics_parallel_env
 from tests.conftest import make_map
 
 WALL_P, EXIT_P, HUMAN_P, ROBOT_P, DIST_P, NEEDY_P, FOLLOWER_P, VIEW_P = range(8)
+CLAIM_P = -1
+"""The claim plane comes last."""
 
 ROOM = [
     "#EE######",
@@ -43,10 +46,10 @@ ROOM = [
 
 def grid_engine(rows: list[str], robot_cells, human_cells, window: int = 5, max_cycles: int = 100,
                 random_move_prob: float = 0.25, vision: float = 7.0, compass: bool = False,
-                exit_view: bool = False) -> GridEngine:
+                exit_view: bool = False, claim: bool = False) -> GridEngine:
     config = ScenarioConfig(n_robots=len(robot_cells), n_humans=len(human_cells), window=window,
                             max_cycles=max_cycles, observation="local", random_move_prob=random_move_prob,
-                            vision=vision, compass=compass, exit_view=exit_view)
+                            vision=vision, compass=compass, exit_view=exit_view, claim=claim)
     engine = GridEngine(config, grid_map=make_map(rows))
     engine.reset(np.random.default_rng(0), robot_cells=robot_cells, human_cells=human_cells)
     return engine
@@ -119,7 +122,7 @@ def test_compass_points_down_the_needy_and_exit_planes():
     obs = LocalObserver(engine)(0)
     assert obs.shape == (local_size(5, compass=True),) == (local_size(5) + len(COMPASS_GLOBALS),)
     assert local_space(5, compass=True).contains(obs)
-    assert local_layout(obs.shape[0]) == (5, True, False) and local_layout(local_size(5)) == (5, False, False)
+    assert local_layout(obs.shape[0]) == (5, True, False, False) and local_layout(local_size(5)) == (5, False, False, False)
     planes, g = split_local(obs, 5)
     assert g.shape == (len(LOCAL_GLOBALS) + len(COMPASS_GLOBALS),)
     compass = dict(zip(COMPASS_GLOBALS, g[len(LOCAL_GLOBALS):].tolist()))
@@ -198,10 +201,55 @@ def test_every_local_layout_has_its_own_length():
     for window in range(5, 64, 2):
         for compass in (False, True):
             for view in (False, True):
-                size = local_size(window, compass, view)
-                assert local_layout(size) == LocalLayout(window, compass, view)
-                lengths.setdefault(size, []).append((window, compass, view))
+                for claim in (False, True):
+                    size = local_size(window, compass, view, claim)
+                    assert local_layout(size) == LocalLayout(window, compass, view, claim)
+                    lengths.setdefault(size, []).append((window, compass, view, claim))
     assert all(len(v) == 1 for v in lengths.values())
+
+
+def test_claim_plane_deals_each_unattended_human_to_the_nearest_free_robot():
+    # vision 1.5: nobody sees the door or a robot two cells away. After a round of standing still the human at
+    # (5, 7) follows robot 2 beside it, so robot 2 leads a group and claims nobody; the humans at (2, 6) and
+    # (1, 4) follow nobody. (1, 4) is 3 moves from robot 0 at (1, 1) and 4 from robot 1 at (5, 2): robot 0's.
+    # (2, 6) is 5 moves from robot 0 and 4 from robot 1 (nearer still, 3, to robot 2, which is not free): robot 1's.
+    engine = grid_engine(ROOM, robot_cells=[(1, 1), (5, 2), (5, 6)], human_cells=[(5, 7), (2, 6), (1, 4)],
+                         vision=1.5, random_move_prob=0.0, claim=True)
+    engine.step_round([STAY, STAY, STAY])
+    assert engine.human_follows.tolist() == [2, -1, -1]
+    observer = LocalObserver(engine)
+    obs = [observer(i) for i in range(3)]
+    assert obs[0].shape == (local_size(5, claim=True),) == (local_size(5) + 25 + len(CLAIM_GLOBALS),)
+    assert all(local_space(5, claim=True).contains(o) for o in obs)
+    assert local_layout(obs[0].shape[0]) == LocalLayout(5, False, False, True)
+    planes, g = zip(*(split_local(o, 5) for o in obs))
+    assert planes[0].shape == (len(LOCAL_CHANNELS) + 1, 5, 5) and g[0].shape == (len(LOCAL_GLOBALS) + 1,)
+    assert [float(x[-1]) for x in g] == pytest.approx([1 / 3, 1 / 3, 0.0])
+    scale = 2.0 * 5  # twice the largest exit distance
+    # robot 0 at (1, 1): window rows -1..3, cols -1..3; its human (1, 4) is one column right of the window;
+    # outside the map and on walls 1 (10 moves here), the doors (0, 1) and (0, 2) are floor
+    assert planes[0][CLAIM_P] == pytest.approx(np.array([
+        [10, 10, 10, 10, 10],
+        [10, 10, 3, 2, 10],
+        [10, 10, 3, 2, 1],
+        [10, 10, 3, 2, 1],
+        [10, 10, 3, 2, 2]]) / scale)
+    # robot 1 at (5, 2): window rows 3..7, cols 0..4; its human (2, 6) is 4 moves away, 3 from (3, 3), 2 from (4, 4)
+    assert planes[1][CLAIM_P][2, 2] == pytest.approx(4 / scale)
+    assert planes[1][CLAIM_P][0, 3] == pytest.approx(3 / scale) and planes[1][CLAIM_P][1, 4] == pytest.approx(2 / scale)
+    assert planes[1][CLAIM_P][0, 4] == 1.0                           # the pillar (3, 4)
+    assert np.all(planes[2][CLAIM_P] == 1.0)                         # robot 2 leads: no claim
+    # the other planes and globals are those without the claim
+    plain = grid_engine(ROOM, robot_cells=[(1, 1), (5, 2), (5, 6)], human_cells=[(5, 7), (2, 6), (1, 4)],
+                        vision=1.5, random_move_prob=0.0)
+    plain.step_round([STAY, STAY, STAY])
+    plain_planes, plain_g = split_local(LocalObserver(plain)(0), 5)
+    assert np.array_equal(planes[0][:len(LOCAL_CHANNELS)], plain_planes) and np.array_equal(g[0][:-1], plain_g)
+
+
+def test_claim_needs_the_local_observation():
+    with pytest.raises(ConfigError, match=r"'claim'.*observation is 'paper'; valid: observation = 'local'"):
+        ScenarioConfig(claim=True)
 
 
 def test_exit_view_needs_the_local_observation():
@@ -271,11 +319,12 @@ def test_grid_fast_path_matches_the_raster_of_positions():
         engine.robot_turn(int(rng.integers(9)))
 
 
-@pytest.mark.parametrize("kind", ["paper", "paper_ego", "local"])
-def test_grid_and_physics_observe_the_same_at_reset(kind):
+@pytest.mark.parametrize(("kind", "extra"), [("paper", {}), ("paper_ego", {}), ("local", {}),
+                                           ("local", {"exit_view": True, "claim": True, "compass": True})])
+def test_grid_and_physics_observe_the_same_at_reset(kind, extra):
     # both engines draw the same spawn cells from the same seed; at reset every
     # physics body sits at its cell centre, so the rasters must agree exactly
-    config = ScenarioConfig(observation=kind, n_humans=15, window=7)
+    config = ScenarioConfig(observation=kind, n_humans=15, window=7, **extra)
     grid, physics = GridEngine(config), PhysicsEngine(config)
     for engine in (grid, physics):
         engine.reset(np.random.default_rng(11))
@@ -430,3 +479,25 @@ def test_local_observations_fit_the_projects_vec_env_and_buffers(mode):
     policy = ActorCriticPolicy(venv.observation_space, venv.action_space, lambda _: 1e-3)  # MlpPolicy
     actions, _ = policy.predict(obs, deterministic=True)
     assert actions.shape == (6,)
+
+
+def test_claim_plane_is_the_same_from_the_all_pairs_table_and_from_single_fields(monkeypatch):
+    from evac2d.envs import observations
+
+    def run() -> list[np.ndarray]:
+        config = ScenarioConfig(map="layout_3", n_robots=3, n_humans=20, window=9, observation="local", claim=True,
+                                objective="evacuate")
+        engine = GridEngine(config)
+        engine.reset(np.random.default_rng(5))
+        observer, rng, seen = LocalObserver(engine), np.random.default_rng(1), []
+        for turn in range(300):
+            seen.append(observer(turn % 3))
+            engine.robot_turn(int(rng.integers(9)))
+        return seen
+
+    table = run()
+    monkeypatch.setattr(observations, "_ALL_PAIRS_MAX", 0)  # every map is "large": one field per cell
+    single = run()
+    assert all(np.array_equal(a, b) for a, b in zip(table, single))
+    claimed = observations.CLAIM_GLOBALS.index("claimed") - len(observations.CLAIM_GLOBALS)
+    assert any(o[claimed] > 0 for o in table) and any(o[claimed] == 0 for o in table)

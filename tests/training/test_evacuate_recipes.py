@@ -45,21 +45,21 @@ def test_shipped_recipe_shape(name: str) -> None:
 
 
 def _small_copy(name: str, folder: Path, total_steps: int = 2000, compass: bool | None = None,
-                exit_view: bool | None = None) -> Path:
+                exit_view: bool | None = None, claim: bool | None = None) -> Path:
     """The shipped recipe with few steps, a tiny pretrain on the scripted guide and small networks.
 
-    ``compass`` and ``exit_view`` (when given) set those fields of the ``local`` observation in the
-    recipe's ``[scenario]``.
+    ``compass``, ``exit_view`` and ``claim`` (when given) set those fields of the ``local`` observation in
+    the recipe's ``[scenario]``.
     """
     text = (POLICIES / f"{name}.toml").read_text(encoding="utf-8")
+    fields = {k: v for k, v in (("compass", compass), ("exit_view", exit_view), ("claim", claim)) if v is not None}
     lines = []
     for line in text.splitlines():
         key = line.split("=")[0].strip()
-        if (key == "compass" and compass is not None) or (key == "exit_view" and exit_view is not None):
+        if key in fields:
             continue
         if key == "[scenario]":
-            line += "".join(f"\n{field} = {str(value).lower()}"
-                            for field, value in (("compass", compass), ("exit_view", exit_view)) if value is not None)
+            line += "".join(f"\n{field} = {str(value).lower()}" for field, value in fields.items())
         elif key == "total_steps":
             line = f"total_steps = {total_steps}"
         elif key in ("checkpoint_interval",):
@@ -129,19 +129,22 @@ def test_held_out_evaluation_on_generated_buildings_via_the_cli(tmp_path: Path) 
     assert named.returncode == 2 and "expects observations of shape" in named.stderr  # a kind named is kept
 
 
-def _small_policy(folder: Path, compass: bool | None = None, exit_view: bool | None = None) -> Path:
-    run_training(_small_copy("evacuate_grid", folder, total_steps=600, compass=compass, exit_view=exit_view),
-                 progress_bar=False)
+def _small_policy(folder: Path, compass: bool | None = None, exit_view: bool | None = None,
+                  claim: bool | None = None) -> Path:
+    run_training(_small_copy("evacuate_grid", folder, total_steps=600, compass=compass, exit_view=exit_view,
+                             claim=claim), progress_bar=False)
     return folder / "evacuate_grid.zip"
 
 
-@pytest.mark.parametrize(("compass", "exit_view"), [(False, False), (True, False), (False, True)])
-def test_the_cli_reads_the_compass_and_exit_view_from_the_policy(tmp_path: Path, compass: bool,
-                                                                 exit_view: bool) -> None:
-    policy = _small_policy(tmp_path, compass=compass, exit_view=exit_view)
+@pytest.mark.parametrize(("compass", "exit_view", "claim"),
+                         [(False, False, False), (True, False, False), (False, True, False), (False, False, True)])
+def test_the_cli_reads_the_observation_fields_from_the_policy(tmp_path: Path, compass: bool, exit_view: bool,
+                                                              claim: bool) -> None:
+    policy = _small_policy(tmp_path, compass=compass, exit_view=exit_view, claim=claim)
     card = json.loads((tmp_path / "evacuate_grid.json").read_text())
     n = len(card["recipe"]["scenarios"])
-    assert [(s["compass"], s["exit_view"]) for s in card["recipe"]["scenarios"]] == [(compass, exit_view)] * n
+    assert ([(s["compass"], s["exit_view"], s["claim"]) for s in card["recipe"]["scenarios"]]
+            == [(compass, exit_view, claim)] * n)
     out = subprocess.run(
         [sys.executable, "-m", "evac2d.cli", "evaluate", "--policy", str(policy), "--scenario", "layout_2",
          "--set", "objective=evacuate", "--set", "max_cycles=60", "--episodes", "1", "--json", "--quiet"],
@@ -157,6 +160,7 @@ def test_the_cli_reads_the_compass_and_exit_view_from_the_policy(tmp_path: Path,
     assert other.returncode == 2 and "expects observations of shape" in other.stderr
     assert ("--set compass=true" in other.stderr) is compass
     assert ("--set exit_view=true" in other.stderr) is exit_view
+    assert ("--set claim=true" in other.stderr) is claim
 
 
 def test_held_out_map_is_of_an_untrained_size() -> None:
