@@ -413,9 +413,11 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
     """
     from evac2d.eval.policies import load_policy
 
-    algorithm = type(model).__name__
-    if algorithm not in PRETRAIN_ALGORITHMS:
-        raise ConfigError(f"[pretrain] needs one of {', '.join(PRETRAIN_ALGORITHMS)}, the recipe trains {algorithm}")
+    from stable_baselines3 import A2C, PPO
+
+    if not isinstance(model, (PPO, A2C)):  # AnchoredPPO is a PPO
+        raise ConfigError(f"[pretrain] needs one of {', '.join(PRETRAIN_ALGORITHMS)}, "
+                          f"the recipe trains {type(model).__name__}")
     gamma = float(model.gamma if gamma is None else gamma)
     demonstrator = load_policy(config.demonstrator)  # a bad spec fails here, before any episode
     if config.workers > 1:

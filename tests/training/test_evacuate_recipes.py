@@ -286,6 +286,21 @@ def test_a_resumed_anchored_run_keeps_its_anchor(tmp_path: Path) -> None:
     assert any(not torch.equal(tuned[k], start[k]) for k in start)
 
 
+def test_a_cloned_run_is_anchored_to_its_clone(tmp_path: Path) -> None:
+    import torch
+    from stable_baselines3 import PPO
+
+    recipe = _small_copy("evacuate_grid", tmp_path, total_steps=1200)  # two rollouts: the second logs a train step
+    recipe.write_text("anchor_kl_coef = 1.0\n" + recipe.read_text(encoding="utf-8"), encoding="utf-8")
+    result = run_training(recipe, progress_bar=False)
+    assert result.steps >= 1200
+    run = tmp_path / "evacuate_grid.run"
+    clone = PPO.load(run / "pretrained.zip", device="cpu").policy.state_dict()
+    anchor = PPO.load(run / "anchor.zip", device="cpu").policy.state_dict()
+    assert all(torch.equal(anchor[k], clone[k]) for k in clone)
+    assert "train/anchor_kl" in (run / "progress.csv").read_text().splitlines()[0]
+
+
 def test_anchor_kl_coef_errors_name_the_key() -> None:
     from evac2d.config import ConfigError
     from evac2d.training.recipe import recipe_from_dict
