@@ -324,25 +324,26 @@ _LAYER_CACHE_SIZE = 64
 _FIELD_CACHE_SIZE = 2048
 """Walking-distance fields from single cells one observer keeps (the claim plane's), at most."""
 _ALL_PAIRS_MAX = 1200
-"""Floor cells up to which the claim plane's distances come from one all-pairs table (40 x 30 cells: 9 MB)."""
+"""Floor cells up to which the claim plane's distances come from one all-pairs table (1200 of 40 x 30: 6 MB)."""
 
 
 @lru_cache(maxsize=8)
-def _all_pairs_cached(walls_bytes: bytes, shape: tuple[int, int]) -> np.ndarray:
+def _all_pairs_cached(walls_bytes: bytes, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     walls = np.frombuffer(walls_bytes, dtype=bool).reshape(shape)
-    n = walls.size
-    table = np.full((n, n), np.inf, dtype=np.float32)
     floor = np.flatnonzero(~walls.ravel())
-    if len(floor):
-        table[floor] = move_distance_rows(walls, floor)
+    row_of = np.full(walls.size, -1, dtype=np.int64)
+    row_of[floor] = np.arange(len(floor))
+    table = move_distance_rows(walls, floor).astype(np.float32) if len(floor) else np.zeros((0, walls.size))
     table.setflags(write=False)
-    return table
+    return row_of, table
 
 
-def all_pairs_moves(walls: np.ndarray) -> np.ndarray:
-    """``(cells, cells)`` float32 moves between every two flat cells (8 directions, walls block; inf from walls).
+def all_pairs_moves(walls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Moves between every floor cell and every cell (8 directions, walls block), cached per wall layout.
 
-    Cached per wall layout (read-only).
+    Returns:
+        ``(row_of, table)``: ``row_of[cell]`` is the row of the flat ``cell`` in
+        the read-only float32 ``(floor cells, cells)`` ``table`` (-1 on walls).
     """
     return _all_pairs_cached(np.ascontiguousarray(walls, dtype=bool).tobytes(), walls.shape)
 
@@ -411,7 +412,7 @@ class LocalObserver:
         self._claims_key: bytes | None = None
         self._claims: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._fields: dict[int, np.ndarray] = {}
-        self._all_pairs: np.ndarray | None = None
+        self._all_pairs: tuple[np.ndarray, np.ndarray] | None = None
         self._claim_plane = np.ones((0, 0), dtype=np.float32)
         self._no_claim = np.ones((0, 0), dtype=np.float32)
 
@@ -460,15 +461,18 @@ class LocalObserver:
         field at once (one SciPy call, cached per wall layout); larger ones one
         field per cell asked for.
         """
-        if self._all_pairs is None and int((~self._map.walls).sum()) <= _ALL_PAIRS_MAX:
-            self._all_pairs = all_pairs_moves(self._map.walls)
+        walls = self._map.walls
+        if walls.flat[cell]:  # a physics body pressed into a wall cell: it reaches nothing
+            return np.full(walls.size, np.inf, dtype=np.float32)
+        if self._all_pairs is None and int((~walls).sum()) <= _ALL_PAIRS_MAX:
+            self._all_pairs = all_pairs_moves(walls)
         if self._all_pairs is not None:
-            return self._all_pairs[cell]
+            row_of, table = self._all_pairs
+            return table[row_of[cell]]
         field = self._fields.get(cell)
         if field is None:
             if len(self._fields) >= _FIELD_CACHE_SIZE:
                 self._fields.clear()
-            walls = self._map.walls
             field = self._fields[cell] = move_distance_field(walls, np.array([cell])).astype(np.float32).ravel()
         return field
 
