@@ -375,8 +375,8 @@ def cmd_run(args: argparse.Namespace) -> int:
           f"max_cycles {base.max_cycles}), grid mode, {args.episodes} episodes from seed {args.seed}")
     titles, summaries, filmed = [], [], None
     for title, spec, changes in demo_policies():
-        config = dataclasses.replace(base, **changes)
-        policy = _checked_policy(spec, config, ["grid"])
+        # a guide trained on the local observation gets the window settings it was trained with
+        policy, config = _policy_and_scenario(spec, dataclasses.replace(base, **changes), ["grid"], args)
         titles.append(title)
         summaries.append(evaluate_summary(policy, config, "grid", args.episodes, args.seed, progress=True))
         if filmed is None and changes.get("objective") == "evacuate":

@@ -173,7 +173,9 @@ def test_shipped_policy_acts_on_a_map_of_an_untrained_size(name: str, mode: str)
     path = POLICIES / f"{name}.zip"
     if not path.is_file():
         pytest.skip(f"{path} not trained yet")
-    scenario = ScenarioConfig.from_dict({"map": str(HELD_OUT_MAP), "objective": "evacuate", "observation": "local",
+    trained = load_recipe(POLICIES / f"{name}.toml").scenario  # the observation settings it was trained with
+    window = {key: getattr(trained, key) for key in ("observation", "window", "compass", "exit_view", "claim")}
+    scenario = ScenarioConfig.from_dict({"map": str(HELD_OUT_MAP), "objective": "evacuate", **window,
                                          "n_robots": 2, "n_humans": 6, "max_cycles": 40})
     episodes = evaluate(str(path), scenario, mode, episodes=1, seed=0)
     summary = aggregate(episodes)
@@ -199,6 +201,8 @@ def _fine_tuning_copy(folder: Path, init: Path, learning_rate: float, net_arch: 
         if skipping:
             continue
         key = line.split("=")[0].strip()
+        if key == "anchor_kl_coef":  # the shipped recipe's; this copy sets its own (or none)
+            continue
         if key == "learning_rate":
             line = f"learning_rate = {learning_rate}"
         elif key == "policy_kwargs":
@@ -291,7 +295,9 @@ def test_a_cloned_run_is_anchored_to_its_clone(tmp_path: Path) -> None:
     from stable_baselines3 import PPO
 
     recipe = _small_copy("evacuate_grid", tmp_path, total_steps=1200)  # two rollouts: the second logs a train step
-    recipe.write_text("anchor_kl_coef = 1.0\n" + recipe.read_text(encoding="utf-8"), encoding="utf-8")
+    text = "\n".join(line for line in recipe.read_text(encoding="utf-8").splitlines()
+                     if line.split("=")[0].strip() != "anchor_kl_coef")
+    recipe.write_text("anchor_kl_coef = 1.0\n" + text + "\n", encoding="utf-8")
     result = run_training(recipe, progress_bar=False)
     assert result.steps >= 1200
     run = tmp_path / "evacuate_grid.run"
