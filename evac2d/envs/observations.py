@@ -496,7 +496,7 @@ class LocalObserver:
         free = np.flatnonzero(free_mask)
         robot_rows, robot_cols = cells_of_points(engine.robot_xy[free], grid_map.cell_size_m, grid_map.shape)
         robot_flat = robot_rows * grid_map.shape[1] + robot_cols
-        key = b"".join(a.tobytes() for a in (free, robot_flat, unattended_flat))
+        key = np.concatenate([[len(free)], free, robot_flat, unattended_flat]).astype(np.int64).tobytes()
         if key != self._claims_key:
             self._claims_key, self._claims = key, {}
             if len(free) and len(unattended_flat):
