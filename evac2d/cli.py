@@ -391,15 +391,28 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"{name:<18}" + "".join(f"{c:>{width}}" for c in cells))
     print("(mean +- 95 % CI half-width; evac_* only over episodes where everybody got out)")
     if not args.no_video and filmed is not None:
-        from evac2d.viz.recording import render_episode_video
+        from evac2d.viz.recording import render_mode_videos
 
-        config, policy = filmed
-        path, metrics, n_frames = render_episode_video(config, args.video, policy=policy, seed=args.seed,
-                                                       compare=True)
+        runs = {"grid": filmed, "physics": _physics_guide(filmed)}
+        path, metrics, n_frames = render_mode_videos(runs, args.video, seed=args.seed)
         out = ", ".join(f"{mode} {m.evacuated_pct:.0f} % out" for mode, m in metrics.items())
-        print(f"video of episode seed {args.seed}, {policy.name}, grid beside physics ({n_frames} frames, {out}): "
-              f"{path}")
+        names = " beside ".join(f"{policy.name} in {mode}" for mode, (_, policy) in runs.items())
+        print(f"video of episode seed {args.seed}, {names} ({n_frames} frames, {out}): {path}")
     return 0
+
+
+def _physics_guide(filmed: tuple[ScenarioConfig, Any]) -> tuple[ScenarioConfig, Any]:
+    """The physics half of the demo's video: the shipped physics guide (with the observation it was trained
+    on), else the grid half's policy and scenario."""
+    from evac2d.shipped import shipped_policy_path
+
+    trained = shipped_policy_path("evacuate_physics")
+    config, policy = filmed
+    if trained is None or policy.name == "shepherd":
+        return filmed
+    base = dataclasses.replace(ScenarioConfig(), objective=config.objective, observation="local")
+    physics_policy, physics_config = _policy_and_scenario(str(trained), base, ["physics"], argparse.Namespace())
+    return physics_config, physics_policy
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:

@@ -116,6 +116,6 @@ def test_the_demo_puts_the_paper_dqn_beside_the_evacuation_guides(capsys, tmp_pa
     assert "paper DQN, paper objective" in out and "shepherd, evacuate" in out
     row = next(line for line in out.splitlines() if line.startswith("evacuated_pct"))
     assert row.split()[-2] == "100.00"  # the shepherd gets everybody out of the baseline room in both episodes
-    assert video.is_file() and "grid beside physics" in out
-    if "trained guide, evacuate" in out:  # the shipped evacuation policy is the one filmed
-        assert "evacuate_grid, grid beside physics" in out
+    assert video.is_file() and " in grid beside " in out and " in physics (" in out
+    if "trained guide, evacuate" in out:  # the shipped evacuation guides are the ones filmed, each in its mode
+        assert "evacuate_grid in grid beside evacuate_physics in physics" in out

@@ -76,15 +76,34 @@ def render_episode_video(config: ScenarioConfig, path: str | Path, policy: Polic
     Returns:
         The written path, the metrics per mode, and the number of frames.
     """
+    modes = ["grid", "physics"] if compare else [mode]
+    return render_mode_videos({m: (config, policy) for m in modes}, path, seed, fps, width_px, height_px,
+                              **overlays)
+
+
+def render_mode_videos(runs: dict[str, tuple[ScenarioConfig, Policy | str | Path]], path: str | Path,
+                       seed: int = 0, fps: float = 10, width_px: int = 600, height_px: int = 600,
+                       **overlays: Any) -> tuple[Path, dict[str, EpisodeMetrics], int]:
+    """Play one episode per mode, each with its own scenario and policy, and write them side by side.
+
+    Args:
+        runs: Mode (``"grid"``, ``"physics"``) -> ``(scenario, policy)``, in the order of the panels; one
+            entry gives a plain video.
+        path: Output file; the suffix chooses the format.
+        seed: Seed of every episode.
+        fps, width_px, height_px, overlays: As :func:`render_episode_video`.
+
+    Returns:
+        The written path, the metrics per mode, and the number of frames.
+    """
     from evac2d.viz.video import write_video
 
-    modes = ["grid", "physics"] if compare else [mode]
     episodes: list[list[Snapshot]] = []
     metrics: dict[str, EpisodeMetrics] = {}
-    for m in modes:
+    for m, (config, policy) in runs.items():
         snapshots, metrics[m] = record_snapshots(config, m, policy, seed)
         episodes.append(snapshots)
-    if compare:
+    if len(episodes) > 1:
         frames = side_by_side_frames(episodes, width_px, height_px, **overlays)
     else:
         frames = frames_from_snapshots(episodes[0], width_px, height_px, **overlays)
