@@ -180,9 +180,8 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
 
     Unless ``--set observation=...`` names a kind, a learned policy whose
     observations are ``local`` vectors of the scenario's window runs with
-    ``observation = "local"`` (and ``compass``, ``exit_view`` and ``claim`` as the vector's length says), and one
-    trained on
-    the ``paper_ego`` grid
+    ``observation = "local"`` (and ``compass``, ``exit_view`` and ``claim`` as
+    the vector's length says), and one trained on the ``paper_ego`` grid
     (values up to :data:`~evac2d.envs.observations.EGO`) with
     ``"paper_ego"``; every other policy runs with the scenario as given.
     """

@@ -411,4 +411,3 @@ def move_distance_rows(walls: np.ndarray, sources: np.ndarray) -> np.ndarray:
     """
     graph = _floor_graph(np.ascontiguousarray(walls, dtype=bool).tobytes(), walls.shape)
     return np.asarray(dijkstra(graph, directed=True, indices=np.asarray(sources))).reshape(len(sources), -1)
-

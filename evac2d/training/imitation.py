@@ -411,9 +411,9 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
     Raises:
         ConfigError: The model is not an actor-critic one.
     """
-    from evac2d.eval.policies import load_policy
-
     from stable_baselines3 import A2C, PPO
+
+    from evac2d.eval.policies import load_policy
 
     if not isinstance(model, (PPO, A2C)):  # AnchoredPPO is a PPO
         raise ConfigError(f"[pretrain] needs one of {', '.join(PRETRAIN_ALGORITHMS)}, "
