@@ -194,8 +194,7 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
     if space is not None and not named:
         layout = local_layout(space.shape[0]) if len(space.shape) == 1 else None
         if layout is not None and layout.window == config.window:
-            chosen = {"observation": "local", "compass": layout.compass, "exit_view": layout.exit_view,
-                      "claim": layout.claim}
+            chosen = {"observation": "local", **layout._asdict()}
         elif len(space.shape) == 2 and float(space.high.max()) == EGO:
             chosen = {"observation": "paper_ego"}
     if any(getattr(config, key) != value for key, value in chosen.items()):

@@ -223,6 +223,10 @@ GENERATED_MAP = "generated"
 RULE_SETS = ("paper",)
 
 
+LOCAL_ONLY_FIELDS = ("compass", "exit_view", "claim")
+"""The true-or-false scenario fields that add to the ``local`` observation (and need it)."""
+
+
 @dataclass(frozen=True)
 class ScenarioConfig:
     """Every parameter of one evacuation scenario.
@@ -328,21 +332,13 @@ class ScenarioConfig:
                  "a table of evacuation reward weights")
         _require(_is_int(self.window) and 5 <= self.window <= 63 and self.window % 2 == 1, "window", self.window,
                  "an odd integer in [5, 63] (cells)")
-        _require(isinstance(self.compass, (bool, np.bool_)), "compass", self.compass, "true or false")
-        if self.compass and self.observation != "local":
-            raise ConfigError(f"invalid value for 'compass': true, but the compass belongs to the 'local' "
-                              f"observation and the observation is {self.observation!r}; valid: "
-                              "observation = 'local', or compass = false")
-        _require(isinstance(self.exit_view, (bool, np.bool_)), "exit_view", self.exit_view, "true or false")
-        if self.exit_view and self.observation != "local":
-            raise ConfigError(f"invalid value for 'exit_view': true, but the exit view is a plane of the 'local' "
-                              f"observation and the observation is {self.observation!r}; valid: "
-                              "observation = 'local', or exit_view = false")
-        _require(isinstance(self.claim, (bool, np.bool_)), "claim", self.claim, "true or false")
-        if self.claim and self.observation != "local":
-            raise ConfigError(f"invalid value for 'claim': true, but the claim is a plane of the 'local' "
-                              f"observation and the observation is {self.observation!r}; valid: "
-                              "observation = 'local', or claim = false")
+        for key in LOCAL_ONLY_FIELDS:
+            value = getattr(self, key)
+            _require(isinstance(value, (bool, np.bool_)), key, value, "true or false")
+            if value and self.observation != "local":
+                raise ConfigError(f"invalid value for {key!r}: true, but it is a part of the 'local' observation "
+                                  f"and the observation is {self.observation!r}; valid: observation = 'local', "
+                                  f"or {key} = false")
         seeds = self.map_seeds
         if isinstance(seeds, (list, tuple, np.ndarray)):
             object.__setattr__(self, "map_seeds", seeds := tuple(_plain_number(v) for v in seeds))

@@ -413,7 +413,6 @@ class LocalObserver:
         self._claims: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._fields: dict[int, np.ndarray] = {}
         self._all_pairs: tuple[np.ndarray, np.ndarray] | None = None
-        self._claim_plane = np.ones((0, 0), dtype=np.float32)
         self._no_claim = np.ones((0, 0), dtype=np.float32)
 
     def _refresh(self, grid_map: GridMap) -> None:
@@ -431,17 +430,16 @@ class LocalObserver:
         self._claims_key = None
         self._fields = {}
         self._all_pairs = None
-        self._claim_plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
         self._no_claim = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
         self._no_claim.setflags(write=False)
         self._map = grid_map
 
-    def _humans(self, robot: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Cells ``(rows, cols)`` of the humans inside, and which of them follow ``robot``."""
+    def _humans(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cells ``(rows, cols)`` of the humans inside, and the robot each of them follows (-1: none)."""
         engine = self.engine
         inside = np.asarray(engine.human_inside, dtype=bool)
         rows, cols = cells_of_points(engine.human_xy[inside], engine.grid_map.cell_size_m, engine.grid_map.shape)
-        return rows, cols, engine.human_follows[inside] == robot
+        return rows, cols, engine.human_follows[inside]
 
     def _needy_distance(self, needy_flat: np.ndarray) -> np.ndarray:
         """The padded ``needy_distance`` plane for needy humans on the flat cells ``needy_flat`` (cached)."""
@@ -476,23 +474,23 @@ class LocalObserver:
             field = self._fields[cell] = move_distance_field(walls, np.array([cell])).astype(np.float32).ravel()
         return field
 
-    def _claims_of(self, robot: int, unattended_flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _claims_of(self, robot: int, unattended_flat: np.ndarray,
+                   follows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The flat cells of the unattended humans ``robot`` claims, and its padded ``claim_distance`` plane.
 
         Cached per scene (free robots, robot cells, unattended cells), so the
-        robots of one turn share the deal. See ``claim_distance`` in the module
-        docstring.
+        robots of one turn share the deal and each claimant's plane is built
+        once. See ``claim_distance`` in the module docstring.
 
         Args:
             robot: The observer.
             unattended_flat: Flat cells of the unattended humans, one entry per human.
+            follows: The robot each human inside follows (-1: none).
         """
         engine = self.engine
         grid_map = self._map
-        inside = np.asarray(engine.robot_inside, dtype=bool)
-        following = engine.human_follows[np.asarray(engine.human_inside, dtype=bool)]
-        free_mask = inside.copy()
-        free_mask[following[following >= 0]] = False
+        free_mask = np.array(engine.robot_inside, dtype=bool)
+        free_mask[follows[follows >= 0]] = False
         free = np.flatnonzero(free_mask)
         robot_rows, robot_cols = cells_of_points(engine.robot_xy[free], grid_map.cell_size_m, grid_map.shape)
         robot_flat = robot_rows * grid_map.shape[1] + robot_cols
@@ -504,18 +502,15 @@ class LocalObserver:
                 to_robots = fields[:, robot_flat]                                      # (humans, free robots)
                 nearest = np.argmin(to_robots, axis=1)  # the first of equals: the lowest index
                 reachable = np.isfinite(to_robots[np.arange(len(nearest)), nearest])
+                rows, cols = grid_map.shape
+                h = self.half
                 for k in np.unique(nearest[reachable]):
                     mine = reachable & (nearest == k)
-                    self._claims[int(free[k])] = (unattended_flat[mine], fields[mine].min(axis=0))
-        claimed = self._claims.get(robot)
-        if claimed is None:
-            return np.zeros(0, dtype=np.int64), self._no_claim
-        cells, moves = claimed
-        plane = self._claim_plane
-        rows, cols = grid_map.shape
-        h = self.half
-        plane[h:h + rows, h:h + cols] = np.minimum(moves.reshape(rows, cols) / (2.0 * self._scale), 1.0)
-        return cells, plane
+                    plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
+                    moves = fields[mine].min(axis=0).reshape(rows, cols)
+                    plane[h:h + rows, h:h + cols] = np.minimum(moves / (2.0 * self._scale), 1.0)
+                    self._claims[int(free[k])] = (unattended_flat[mine], plane)
+        return self._claims.get(robot, (np.zeros(0, dtype=np.int64), self._no_claim))
 
     def _mark(self, plane: np.ndarray, xy: np.ndarray, r0: int, c0: int, inv_cell: float) -> None:
         """Set ``plane`` to 1 on the window cells holding the points ``xy``."""
@@ -572,7 +567,8 @@ class LocalObserver:
             width, height = grid_map.size_m
             x, y = engine.robot_xy[robot]
             g[4], g[5] = min(max(x / width, 0.0), 1.0), min(max(y / height, 0.0), 1.0)
-        rows, cols, following = self._humans(robot)
+        rows, cols, follows = self._humans()
+        following = follows == robot
         needy = self._best_exit[rows, cols] < 0
         needy_flat = np.unique(rows[needy] * grid_map.shape[1] + cols[needy])
         planes[5] = self._needy_distance(needy_flat)[r0:r0 + w, c0:c0 + w]
@@ -584,8 +580,9 @@ class LocalObserver:
             planes[7] = self._view_plane[r0:r0 + w, c0:c0 + w]
         n_humans = engine.config.n_humans
         if self.claim:
-            unattended = needy & (engine.human_follows[np.asarray(engine.human_inside, dtype=bool)] < 0)
-            claimed, plane = self._claims_of(robot, rows[unattended] * grid_map.shape[1] + cols[unattended])
+            unattended = needy & (follows < 0)
+            claimed, plane = self._claims_of(robot, rows[unattended] * grid_map.shape[1] + cols[unattended],
+                                             follows)
             planes[-1] = plane[r0:r0 + w, c0:c0 + w]
             g[-1] = len(claimed) / n_humans if n_humans else 0.0
         if n_humans:

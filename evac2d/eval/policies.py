@@ -105,9 +105,7 @@ def observation_hint(shape: tuple[int, ...]) -> str:
         layout = local_layout(shape[0])
         if layout is not None:
             return (f'--set observation="local" --set window={layout.window}'
-                    + (" --set compass=true" if layout.compass else "")
-                    + (" --set exit_view=true" if layout.exit_view else "")
-                    + (" --set claim=true" if layout.claim else ""))
+                    + "".join(f" --set {key}=true" for key, on in layout._asdict().items() if key != "window" and on))
         return '--set observation="continuous", in the physics mode'
     return f"valid kinds: {', '.join(KINDS)}"
 
