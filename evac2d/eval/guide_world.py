@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from evac2d.actions import ACTION_OFFSETS, STAY
-from evac2d.geometry import exit_view, nearest_on_lines, visibility_table
+from evac2d.geometry import LineOfSight, exit_view, nearest_on_lines
 from evac2d.maps import GridMap
 
 SQRT2 = math.sqrt(2.0)
@@ -81,10 +81,7 @@ class GuideMap:
         self.wall: list[bool] = grid_map.walls.ravel().tolist()
         self.floor: list[bool] = (~grid_map.walls & ~grid_map.exits).ravel().tolist()
         self.exit_cells = tuple(r * cols + c for r, c in grid_map.exit_cells)
-        table = visibility_table(grid_map.walls)
-        self._vis_index = table.index.ravel().tolist()
-        self._vis_n = len(table.cells)
-        self._vis = table.clear.tobytes()
+        self._line_of_sight = LineOfSight(grid_map.walls)
         self.moves: dict[str, list[list[tuple[int, int, float]]]] = {name: [] for name in CONNECTIVITIES}
         for p in range(rows * cols):
             r, c = divmod(p, cols)
@@ -108,6 +105,7 @@ class GuideMap:
             self._add_spots(door)
         self._fields: dict[tuple[str, tuple[int, ...], bool], list[float]] = {}
         self._views: dict[float, tuple[list[bool], list[float]]] = {}
+        self._blocked_near: list[tuple[tuple[int, int], ...] | None] = [None] * (rows * cols)
 
     def _mark_lane(self, door: list[int]) -> None:
         cols = self.cols
@@ -147,22 +145,30 @@ class GuideMap:
         return math.hypot(r1 - r0, c1 - c0)
 
     def sees(self, p: int, q: int) -> bool:
-        """The paper's line of sight between two non-wall cells."""
-        a, b = self._vis_index[p], self._vis_index[q]
-        return a >= 0 and b >= 0 and self._vis[a * self._vis_n + b] == 1
+        """The paper's line of sight between two non-wall cells (False if either is a wall; computed lazily)."""
+        return not (self.wall[p] or self.wall[q]) and self._line_of_sight.sees_flat(p, q)
 
     def clearance(self, point: tuple[float, float]) -> float:
         """Distance (cells, at most 2) from ``point`` to the nearest wall cell or the outside of the map."""
         r0, c0 = int(math.floor(point[0])), int(math.floor(point[1]))
+        if 0 <= r0 < self.rows and 0 <= c0 < self.cols:
+            blocked = self._blocked_near[r0 * self.cols + c0]
+            if blocked is None:
+                blocked = self._blocked_near[r0 * self.cols + c0] = self._blocked_around(r0, c0)
+        else:
+            blocked = self._blocked_around(r0, c0)
+        y, x = point
         best = 2.0
-        for r in range(r0 - 2, r0 + 3):
-            for c in range(c0 - 2, c0 + 3):
-                if 0 <= r < self.rows and 0 <= c < self.cols and not self.wall[r * self.cols + c]:
-                    continue
-                dr = max(r - point[0], 0.0, point[0] - (r + 1))
-                dc = max(c - point[1], 0.0, point[1] - (c + 1))
-                best = min(best, math.hypot(dr, dc))
+        for r, c in blocked:
+            dr = max(r - y, 0.0, y - (r + 1))
+            dc = max(c - x, 0.0, x - (c + 1))
+            best = min(best, math.hypot(dr, dc))
         return best
+
+    def _blocked_around(self, r0: int, c0: int) -> tuple[tuple[int, int], ...]:
+        """The wall cells and cells outside the map within two rings of cell ``(r0, c0)``."""
+        return tuple((r, c) for r in range(r0 - 2, r0 + 3) for c in range(c0 - 2, c0 + 3)
+                     if not (0 <= r < self.rows and 0 <= c < self.cols) or self.wall[r * self.cols + c])
 
     def exit_view(self, vision: float) -> tuple[list[bool], list[float]]:
         """Per cell: whether an exit cell is in sight within ``vision``, and the best one's distance (the paper)."""

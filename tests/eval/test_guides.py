@@ -17,6 +17,7 @@ from evac2d.eval.guide_world import GuideMap, Scene
 from evac2d.eval.guides import ScriptedGuide, ShepherdGuide, Task
 from evac2d.eval.metrics import episode_metrics
 from evac2d.eval.policies import load_policy
+from evac2d.geometry import MAX_TABLE_CELLS
 from evac2d.maps import HUMAN, ROBOT, WALL, load_map
 from tests.conftest import make_map
 
@@ -176,6 +177,34 @@ def test_physics_paths_never_squeeze_diagonally_between_walls():
     physics_steps = {q for _, q, _ in world.moves["physics"][cell]}
     assert 2 * 6 + 2 in grid_steps  # the paper lets a robot through the diagonal gap
     assert 2 * 6 + 2 not in physics_steps  # a body does not fit
+
+
+def test_clearance_is_the_distance_to_the_nearest_wall_cell_or_the_outside_capped_at_two():
+    world = GuideMap(make_map(["#####E##", "#......#", "#......#", "#..#...#", "#......#",
+                               "#......#", "#......#", "########"]))  # a pillar at (3, 3)
+    assert world.clearance((1.5, 1.5)) == pytest.approx(0.5)  # the middle of a cell beside the corner
+    assert world.clearance((3.5, 2.8)) == pytest.approx(0.2)  # 0.2 cells left of the pillar
+    assert world.clearance((4.5, 4.5)) == pytest.approx(math.hypot(0.5, 0.5))  # diagonal to the pillar's corner
+    assert world.clearance((6.2, 5.5)) == pytest.approx(0.8)  # the bottom wall, row 7
+    assert world.clearance((-0.5, 3.5)) == 0.0  # outside the map
+    open_floor = GuideMap(make_map(["####E####"] + ["#" + "." * 7 + "#"] * 7 + ["#" * 9]))
+    assert open_floor.clearance((4.5, 4.5)) == 2.0  # the cap: no wall within two rings
+
+
+def test_shepherd_plans_on_a_hall_larger_than_any_quadratic_table():
+    # 78 x 58 = 4524 free cells: more than visibility_table accepts (MAX_TABLE_CELLS), so the map tables must not
+    # build one; the line of sight is computed pair by pair, as the engines do.
+    rows = ["#E" + "#" * 78] + ["#" + "." * 78 + "#"] * 58 + ["#" * 80]
+    rows[30] = "#" + "." * 9 + "#" + "." * 68 + "#"  # a pillar at (30, 10)
+    grid_map = make_map(rows)
+    assert int((~grid_map.walls).sum()) > MAX_TABLE_CELLS
+    world = GuideMap(grid_map)
+    assert world.sees(1 * 80 + 1, 58 * 80 + 78)  # corner to corner
+    assert not world.sees(30 * 80 + 8, 30 * 80 + 12)  # through the pillar
+    assert not world.sees(0, 1 * 80 + 1)  # a wall cell sees nothing
+    engine = GridEngine(room_config(max_cycles=30), grid_map)
+    actions = play(engine, ShepherdGuide(), 0)
+    assert len(actions) == 30 and any(a != STAY for a in actions)
 
 
 def test_load_policy_names_the_scripted_guides():
