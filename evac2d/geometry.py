@@ -188,7 +188,7 @@ class VisibilityTable:
     """Line of sight between every pair of non-wall cells of one wall layout.
 
     Quadratic in the cell count: the reference of :class:`LineOfSight`, for
-    tests and small maps; the engines use the lazy :class:`LineOfSight`.
+    tests and small maps; the engines and the shepherd use the lazy :class:`LineOfSight`.
 
     Attributes:
         index: ``(rows, cols)`` int array, the cell's row in ``clear``; -1 on walls.

@@ -11,6 +11,7 @@ A recipe's ``[pretrain]`` table turns it on::
     value_coef = 0.5            # weight of the value loss (0: the value head is not pretrained)
     dagger_rounds = 0           # DAgger rounds after the first cloning (0: plain behaviour cloning)
     dagger_episodes = 100       # episodes per DAgger round
+    dagger_epochs = 2           # passes per DAgger round's fit (default: epochs)
     max_samples = 300_000       # most (observation, action) pairs kept (the latest win)
     seed = 5_000_000            # first seed of the demonstration episodes (default: after the training seeds)
     workers = 1                 # processes playing the episodes (and torch threads of the fit)
@@ -84,6 +85,8 @@ class PretrainConfig:
         value_coef: Weight of the value loss (0: the value head is left alone).
         dagger_rounds: DAgger rounds after the first fit.
         dagger_episodes: Episodes per DAgger round.
+        dagger_epochs: Passes over the data set in each DAgger round's fit (None: ``epochs``). Each fit goes on
+            from the weights of the fit before, so fewer passes can do where the data set grows by a fraction.
         max_samples: Most pairs kept (older ones dropped first).
         seed: First seed of the demonstration episodes (None: set by the recipe).
         workers: Processes that play the episodes, and torch threads of the fits (1: all in this process).
@@ -97,6 +100,7 @@ class PretrainConfig:
     value_coef: float = 0.5
     dagger_rounds: int = 0
     dagger_episodes: int = 100
+    dagger_epochs: int | None = None
     max_samples: int = 300_000
     seed: int | None = None
     workers: int = 1
@@ -114,6 +118,8 @@ class PretrainConfig:
         require(_is_num(self.learning_rate) and 0 < self.learning_rate <= 1, "learning_rate", "a number in (0, 1]")
         require(_is_num(self.value_coef) and self.value_coef >= 0, "value_coef", "a number >= 0")
         require(self.seed is None or (_is_int(self.seed) and self.seed >= 0), "seed", "an integer >= 0")
+        require(self.dagger_epochs is None or (_is_int(self.dagger_epochs) and self.dagger_epochs >= 0),
+                "dagger_epochs", "an integer >= 0 (default: epochs)")
 
     @property
     def total_episodes(self) -> int:
@@ -308,8 +314,9 @@ def fit_policy(policy: Any, data: Demonstrations, epochs: int, batch_size: int, 
     """Fit an SB3 actor-critic ``policy`` to the demonstrations (cross-entropy, value regression).
 
     Returns:
-        ``{"loss", "nll", "value_mse", "accuracy", "val_accuracy"}`` of the last epoch
-        (``val_accuracy`` NaN without ``validation``).
+        ``{"loss", "nll", "value_mse", "accuracy", "val_accuracy"}`` of the last epoch, each minibatch measured
+        on the forward pass of its step (before the step), ``val_accuracy`` after the fit (NaN without
+        ``validation``).
     """
     import torch
 
@@ -327,22 +334,35 @@ def fit_policy(policy: Any, data: Demonstrations, epochs: int, batch_size: int, 
         for start in range(0, n, batch_size):
             idx = order[start:start + batch_size]
             obs, act, ret = obs_all[idx].to(device), act_all[idx].to(device), ret_all[idx].to(device)
-            values, log_prob, _ = policy.evaluate_actions(obs, act)
-            nll = -log_prob.mean()
+            distribution, values = _distribution_and_values(policy, obs)
+            nll = -distribution.log_prob(act).mean()
             value_mse = torch.nn.functional.mse_loss(values.flatten(), ret)
             loss = nll + value_coef * value_mse
+            with torch.no_grad():
+                accuracy = (distribution.distribution.probs.argmax(dim=1) == act).float().mean()
             optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
             optimizer.step()
-            with torch.no_grad():
-                greedy = policy.get_distribution(obs).distribution.probs.argmax(dim=1)
-                accuracy = (greedy == act).float().mean()
             sums += len(idx) * np.array([loss.item(), nll.item(), value_mse.item(), accuracy.item()])
         stats = dict(zip(("loss", "nll", "value_mse", "accuracy"), (sums / max(n, 1)).tolist()))
     policy.set_training_mode(False)
+    if n:
+        with torch.no_grad():  # SB3's distribution object keeps the last one built, here with its autograd graph,
+            _distribution_and_values(policy, obs_all[:1].to(device))  # which no worker process can be sent
     stats["val_accuracy"] = accuracy_of(policy, validation) if validation is not None and len(validation) else math.nan
     return stats
+
+
+def _distribution_and_values(policy: Any, obs: Any) -> tuple[Any, Any]:
+    """The action distribution and the values of ``obs`` in one forward pass (as SB3's ``evaluate_actions``)."""
+    features = policy.extract_features(obs)
+    if policy.share_features_extractor:
+        latent_pi, latent_vf = policy.mlp_extractor(features)
+    else:
+        latent_pi = policy.mlp_extractor.forward_actor(features[0])
+        latent_vf = policy.mlp_extractor.forward_critic(features[1])
+    return policy._get_action_dist_from_latent(latent_pi), policy.value_net(latent_vf)
 
 
 def accuracy_of(policy: Any, data: Demonstrations, batch_size: int = 4096) -> float:
@@ -451,6 +471,7 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
             f"({demo_score:.1f} % evacuated, {collected:.0f} s), fit {rounds[-1]['fit_s']:.0f} s, "
             f"accuracy {stats['accuracy']:.3f}, held-out {stats['val_accuracy']:.3f}")
     next_episode = config.episodes
+    dagger_epochs = config.epochs if config.dagger_epochs is None else config.dagger_epochs
     for r in range(1, config.dagger_rounds + 1):
         beta = 0.5 ** r
         tic = time.perf_counter()
@@ -463,7 +484,7 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
         tic = time.perf_counter()
         with _torch_threads(config.workers):
             before = accuracy_of(model.policy, more)
-            stats = fit_policy(model.policy, data, config.epochs, config.batch_size, config.learning_rate,
+            stats = fit_policy(model.policy, data, dagger_epochs, config.batch_size, config.learning_rate,
                                config.value_coef, rng, validation)
         rounds.append({"round": r, "beta": beta, "episodes": config.dagger_episodes,
                        "evacuated_pct": round(float(np.mean(more.evacuated_pct)), 2), "samples": len(data),

@@ -13,9 +13,17 @@ from stable_baselines3 import PPO
 from evac2d.config import ConfigError, ScenarioConfig
 from evac2d.envs.observations import local_space
 from evac2d.eval.policies import ScriptedGuide
+from evac2d.training import imitation
 from evac2d.training.buffers import LiveSlotRolloutBuffer
 from evac2d.training.extractors import LocalCnn, window_of
-from evac2d.training.imitation import PolicySampler, PretrainConfig, accuracy_of, collect_demonstrations, fit_policy
+from evac2d.training.imitation import (
+    PolicySampler,
+    PretrainConfig,
+    _distribution_and_values,
+    accuracy_of,
+    collect_demonstrations,
+    fit_policy,
+)
 from evac2d.training.recipe import load_recipe
 from evac2d.training.train import run_training
 from evac2d.training.vec_env import make_vec_env
@@ -44,6 +52,8 @@ def test_pretrain_table_is_checked(tmp_path: Path) -> None:
         load_recipe(_recipe(tmp_path, pretrain='[pretrain]\nepisodes = 0\n'))
     with pytest.raises(ConfigError, match=r"pretrain\.workers.*integer >= 1"):
         load_recipe(_recipe(tmp_path, pretrain='[pretrain]\nworkers = 0\n'))
+    with pytest.raises(ConfigError, match=r"pretrain\.dagger_epochs.*integer >= 0 \(default: epochs\)"):
+        load_recipe(_recipe(tmp_path, pretrain='[pretrain]\ndagger_epochs = -1\n'))
     assert PretrainConfig().demonstrator == "shepherd"
     with pytest.raises(ConfigError, match=r"algorithm.*'PPO' or 'A2C' with \[pretrain\]"):
         load_recipe(_dqn_recipe(tmp_path))
@@ -144,6 +154,42 @@ def test_cloning_fits_the_demonstrator() -> None:
     after = accuracy_of(model.policy, data)
     assert after > max(before + 0.3, 0.8)
     assert stats["accuracy"] > 0.7 and np.isfinite(stats["value_mse"])
+    model.get_env().close()
+
+
+def test_one_forward_pass_gives_the_distribution_and_values_of_evaluate_actions() -> None:
+    scenario = ScenarioConfig.from_dict({**LOCAL, "n_robots": 2})
+    data = collect_demonstrations(ScriptedGuide(), [scenario], "grid", episodes=1, seed=0, gamma=0.99)
+    model = _small_ppo(scenario)
+    obs, act = torch.as_tensor(data.observations[:50]), torch.as_tensor(data.actions[:50])
+    values, log_prob, _ = model.policy.evaluate_actions(obs, act)
+    distribution, values_once = _distribution_and_values(model.policy, obs)
+    assert torch.equal(distribution.log_prob(act), log_prob) and torch.equal(values_once, values)
+    assert torch.equal(distribution.distribution.probs, model.policy.get_distribution(obs).distribution.probs)
+    model.get_env().close()
+
+
+def test_dagger_rounds_fit_dagger_epochs_from_the_weights_before(monkeypatch: pytest.MonkeyPatch) -> None:
+    scenario = ScenarioConfig.from_dict({**LOCAL, "n_robots": 1, "max_cycles": 40})
+    model = _small_ppo(scenario)
+    fits: list[tuple[int, int]] = []
+
+    def recording_fit(policy, data, epochs, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+        fits.append((epochs, len(data)))
+        return fit_policy(policy, data, epochs, *args, **kwargs)
+
+    monkeypatch.setattr(imitation, "fit_policy", recording_fit)
+    config = PretrainConfig(demonstrator="guide", episodes=2, epochs=3, dagger_rounds=2, dagger_episodes=1,
+                            dagger_epochs=1, seed=0)
+    card = imitation.pretrain(model, config, [scenario], "grid", log=None)
+    assert [epochs for epochs, _ in fits] == [3, 1, 1]
+    assert fits[0][1] < fits[1][1] < fits[2][1]  # each round adds its pairs to the data set
+    assert card["config"]["dagger_epochs"] == 1
+    fits.clear()
+    imitation.pretrain(_small_ppo(scenario), PretrainConfig(demonstrator="guide", episodes=2, epochs=3,
+                                                            dagger_rounds=1, dagger_episodes=1, seed=0),
+                       [scenario], "grid", log=None)
+    assert [epochs for epochs, _ in fits] == [3, 3]  # by default every fit makes `epochs` passes
     model.get_env().close()
 
 
