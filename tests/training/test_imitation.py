@@ -185,10 +185,11 @@ def test_dagger_rounds_fit_dagger_epochs_from_the_weights_before(monkeypatch: py
     assert [epochs for epochs, _ in fits] == [3, 1, 1]
     assert fits[0][1] < fits[1][1] < fits[2][1]  # each round adds its pairs to the data set
     assert card["config"]["dagger_epochs"] == 1
+    model.get_env().close()
     fits.clear()
-    imitation.pretrain(_small_ppo(scenario), PretrainConfig(demonstrator="guide", episodes=2, epochs=3,
-                                                            dagger_rounds=1, dagger_episodes=1, seed=0),
-                       [scenario], "grid", log=None)
+    model = _small_ppo(scenario)
+    imitation.pretrain(model, PretrainConfig(demonstrator="guide", episodes=2, epochs=3, dagger_rounds=1,
+                                             dagger_episodes=1, seed=0), [scenario], "grid", log=None)
     assert [epochs for epochs, _ in fits] == [3, 3]  # by default every fit makes `epochs` passes
     model.get_env().close()
 
