@@ -103,6 +103,15 @@ LOST_COST = 20.0
 """Score of a follower that would lose sight of its robot."""
 STALL_LIMIT = 3
 """After this many rounds standing still, a leading robot accepts losing sight of followers."""
+STALL_BY_PROGRESS = {"grid": False, "physics": True}
+"""Per mode: a leading robot counts as standing still in every round it gets no nearer an exit (by half a cell
+more than ever in this lead), not only in those it stays in its cell. Physics: a robot pacing between the cells
+beside a passage while its followers crowd it never reached :data:`STALL_LIMIT` (layout_1, 60 episodes, seeds
+1000..1059, with :data:`PASS_FOLLOWERS`: 79.33 % evacuated against 76.50 % without)."""
+PASS_FOLLOWERS = {"grid": False, "physics": True}
+"""Per mode: a robot may drive onto a cell one of its own followers holds, pushing it along. Physics: a follower
+within its 0.71 m gap of the robot stands still, and in a one-cell passage or its mouth it held the robot there
+(layout_1: 76.50 % evacuated against 70.67 %, same seeds); grid: a human's cell is never free."""
 ROBOT_WEIGHT = 0.5
 """Weight of a leading robot's own walking distance against its followers'."""
 GIVE_WAY_RADIUS = 4
@@ -199,6 +208,7 @@ class ShepherdGuide:
         self._stall: dict[int, int] = {}
         self._guides: dict[int, int] = {}
         self._last_cell: dict[int, int] = {}
+        self._nearest_out: dict[int, float] = {}
         self._planned_round = -1
         self._codes: list[int] = []
 
@@ -302,6 +312,10 @@ class ShepherdGuide:
         self._give_way(world, connectivity, s, tasks)
         for i in robots:
             moved = s.robot_cell[i] != self._last_cell.get(i)
+            if STALL_BY_PROGRESS[connectivity]:
+                nearest = self._nearest_out.get(i, math.inf) if tasks[i].mode == "lead" else math.inf
+                moved = out[s.robot_cell[i]] < nearest - 0.5
+                self._nearest_out[i] = out[s.robot_cell[i]] if moved else nearest
             self._stall[i] = 0 if moved or tasks[i].mode != "lead" else self._stall.get(i, 0) + 1
             self._last_cell[i] = s.robot_cell[i]
         self.tasks = tasks
@@ -394,8 +408,9 @@ class ShepherdGuide:
         """The move ``(action, cell)`` (STAY: the robot's own cell) that scores best.
 
         Candidates are STAY and the neighbour cells that are EMPTY in ``codes``
-        (a robot never steps into a wall, a human or a robot; ``leave`` steps
-        onto an exit at once). A candidate scores the robot's walking distance
+        (a robot never steps into a wall, a robot or a human other than its own
+        followers, and onto those only with :data:`PASS_FOLLOWERS`; ``leave``
+        steps onto an exit at once). A candidate scores the robot's walking distance
         to its goal (weighted :data:`ROBOT_WEIGHT` when leading) plus, for each
         follower, the outcome of its next move toward the robot as the paper's
         rule makes it (:meth:`_predict`): nothing if it will prefer an exit
@@ -432,7 +447,8 @@ class ShepherdGuide:
         lost_cost = LOST_COST if waits and self._stall.get(i, 0) < STALL_LIMIT else 0.0
         lead_max = LEAD_MAX[connectivity]
         best, best_score = (STAY, p), math.inf
-        for k, q in [(STAY, p)] + [(k, q) for k, q, _ in moves if codes[q] == EMPTY]:
+        followed = {s.human_cell[h] for h in group} if PASS_FOLLOWERS[connectivity] else set()
+        for k, q in [(STAY, p)] + [(k, q) for k, q, _ in moves if codes[q] == EMPTY or q in followed]:
             score = weight * field_[q]
             nearest = math.inf
             for h in group:
