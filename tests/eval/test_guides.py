@@ -373,3 +373,68 @@ def test_a_grid_robot_leading_collects_only_humans_close_to_it(monkeypatch):
         guide._plan(engine, world, scene)
         assert (guide.claims == {0: 1}) == claimed, (radius, column, guide.claims)
         assert guide.tasks[0].mode == ("fetch" if claimed else "lead"), (radius, column, guide.tasks)
+
+
+# A one-cell passage between two rooms; nobody in the lower room sees the door.
+PASSAGE = [
+    "#EE#######",
+    "#........#",
+    "#........#",
+    "#........#",
+    "#........#",
+    "#........#",
+    "####.#####",
+    "####.#####",
+    "#........#",
+    "#........#",
+    "##########",
+]
+
+
+def hand_codes(world: GuideMap, scene: Scene) -> list[int]:
+    """The code grid of a hand-built scene."""
+    codes = [WALL if wall else EMPTY for wall in world.wall]
+    for p in world.exit_cells:
+        codes[p] = EXIT
+    for p in scene.human_cell:
+        codes[p] = HUMAN
+    for p in scene.robot_cell:
+        codes[p] = ROBOT
+    return codes
+
+
+@pytest.mark.parametrize("passes", [False, True])
+def test_a_physics_robot_pushes_its_own_follower_through_a_passage_only_with_pass_followers(monkeypatch, passes):
+    # robot 0 leads human 0 out of the lower room; the human stands in the one-cell passage, the robot's only way
+    # up. Without PASS_FOLLOWERS no move gets the robot nearer the door; with it the robot drives onto its cell
+    monkeypatch.setitem(guides_module.PASS_FOLLOWERS, "physics", passes)
+    guide = ShepherdGuide()
+    world = guide.guide_map(make_map(PASSAGE))
+    scene = hand_scene(world, [(8, 4)], [(7, 4)], follows=[0])
+    scene.guide = [0]
+    engine = SimpleNamespace(mode="physics", config=room_config(n_robots=1, n_humans=1))
+    task = Task("lead", world.exit_cells, -1, [0])
+    _, cell = guide._choose_move(engine, world, scene, 0, task, hand_codes(world, scene), "physics")
+    assert (cell == scene.human_cell[0]) == passes, divmod(cell, world.cols)
+    out = world.field("physics", world.exit_cells, lanes=False)
+    assert (out[cell] < out[scene.robot_cell[0]]) == passes
+
+
+@pytest.mark.parametrize("mode", ["grid", "physics"])
+def test_a_leading_robot_pacing_beside_a_passage_counts_as_stalled_in_physics(mode):
+    # robot 0 leads human 0 and steps back and forth between two cells of the lower room at the same walking
+    # distance from the door. The grid counts a round stalled only when the robot keeps its cell; physics
+    # (STALL_BY_PROGRESS) in every round it gets no nearer the door, so after STALL_LIMIT rounds it stops waiting
+    guide = ShepherdGuide()
+    world = guide.guide_map(make_map(PASSAGE))
+    engine = SimpleNamespace(mode=mode, config=room_config(n_robots=1, n_humans=1))
+    out = world.field("grid" if mode == "grid" else "physics", world.exit_cells, lanes=False)
+    left, right = 8 * world.cols + 3, 8 * world.cols + 5
+    assert out[left] == out[right]
+    stalls = []
+    for k in range(6):
+        scene = hand_scene(world, [divmod((left, right)[k % 2], world.cols)], [(9, 4)], follows=[0])
+        guide._plan(engine, world, scene)
+        assert guide.tasks[0].mode == "lead"
+        stalls.append(guide._stall[0])
+    assert stalls == ([0] * 6 if mode == "grid" else [0, 1, 2, 3, 4, 5])
