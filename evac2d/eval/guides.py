@@ -37,7 +37,8 @@ The shepherd plans once per round (:meth:`ShepherdGuide._plan`):
    path (``yield``).
 
 Each robot then picks a move (:meth:`ShepherdGuide._choose_move`): STAY or a
-free neighbour cell, scored by its walking distance to the goal and by the
+free neighbour cell (physics: also one its own follower holds, which it pushes
+along, :data:`PASS_FOLLOWERS`), scored by its walking distance to the goal and by the
 predicted next move of each follower under the paper's rule (lost sight,
 trailing, walking distance out, released to the exit), and by the humans it
 would draw away from an exit or another robot. In the grid that move is the
@@ -111,7 +112,8 @@ beside a passage while its followers crowd it never reached :data:`STALL_LIMIT` 
 PASS_FOLLOWERS = {"grid": False, "physics": True}
 """Per mode: a robot may drive onto a cell one of its own followers holds, pushing it along. Physics: a follower
 within its 0.71 m gap of the robot stands still, and in a one-cell passage or its mouth it held the robot there
-(layout_1: 76.50 % evacuated against 70.67 %, same seeds); grid: a human's cell is never free."""
+(layout_1: 76.50 % evacuated against 70.67 %, same seeds; with :data:`STALL_BY_PROGRESS`, 500 episodes, seeds
+0..499: 81.50 % against 74.50 %, layout_3 unchanged); grid: a human's cell is never free."""
 ROBOT_WEIGHT = 0.5
 """Weight of a leading robot's own walking distance against its followers'."""
 GIVE_WAY_RADIUS = 4
