@@ -21,6 +21,7 @@ import dataclasses
 import statistics
 
 from evac2d.config import resolve_scenario
+from evac2d.errors import InputError
 from evac2d.eval.evaluate import make_eval_env, run_episode
 from evac2d.eval.guides import ShepherdGuide
 
@@ -65,15 +66,24 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"--episodes {args.episodes}: at least 1")
     scenarios = args.scenario or ["layout_1", "layout_3"]
     teams = args.team or [(1, 1), (1, 10), (3, 10)]
-    print(f"shepherd, objective evacuate, seeds {args.seed}..{args.seed + args.episodes - 1}: "
+    try:
+        for scenario in scenarios:
+            resolve_scenario(scenario)
+        report(scenarios, teams, args.episodes, args.seed)
+    except InputError as error:
+        parser.error(str(error))
+
+
+def report(scenarios: list[str], teams: list[tuple[int, int]], episodes: int, seed: int) -> None:
+    """Print the table: one row per scenario and team."""
+    print(f"shepherd, objective evacuate, seeds {seed}..{seed + episodes - 1}: "
           "rounds until the last human is out")
     print(f"{'scenario':<12} {'team':>6} {'grid mean':>10} {'median':>7} {'physics mean':>13} {'median':>7} "
           f"{'ratio':>6} {'truncated g/p':>14}")
     for scenario in scenarios:
         for robots, humans in teams:
-            grid, grid_truncated = last_out_rounds(scenario, robots, humans, "grid", args.episodes, args.seed)
-            physics, physics_truncated = last_out_rounds(scenario, robots, humans, "physics", args.episodes,
-                                                         args.seed)
+            grid, grid_truncated = last_out_rounds(scenario, robots, humans, "grid", episodes, seed)
+            physics, physics_truncated = last_out_rounds(scenario, robots, humans, "physics", episodes, seed)
             g = statistics.fmean(grid) if grid else float("nan")
             p = statistics.fmean(physics) if physics else float("nan")
             print(f"{scenario:<12} {f'{robots}x{humans}':>6} {g:>10.1f} "

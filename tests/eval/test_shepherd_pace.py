@@ -49,3 +49,15 @@ def test_prints_one_row_per_team_with_the_ratio_of_the_means(pace, capsys: pytes
 def test_rejects_fewer_than_one_episode(pace) -> None:
     with pytest.raises(SystemExit):
         pace.main(["--episodes", "0"])
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--scenario", "layout_9"], "unknown preset 'layout_9'"),
+    (["--scenario", "baseline", "--team", "1x5000"], "n_humans = 5000 does not fit"),
+])
+def test_a_bad_scenario_or_team_is_one_line(pace, capsys: pytest.CaptureFixture, argv: list[str], message: str) -> None:
+    with pytest.raises(SystemExit):
+        pace.main([*argv, "--episodes", "1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert ": error: " in err[-1] and message in err[-1]
+    assert not any("Traceback" in line for line in err)
