@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import statistics
 
 from evac2d.config import resolve_scenario
@@ -84,12 +85,16 @@ def report(scenarios: list[str], teams: list[tuple[int, int]], episodes: int, se
         for robots, humans in teams:
             grid, grid_truncated = last_out_rounds(scenario, robots, humans, "grid", episodes, seed)
             physics, physics_truncated = last_out_rounds(scenario, robots, humans, "physics", episodes, seed)
-            g = statistics.fmean(grid) if grid else float("nan")
-            p = statistics.fmean(physics) if physics else float("nan")
-            print(f"{scenario:<12} {f'{robots}x{humans}':>6} {g:>10.1f} "
-                  f"{statistics.median(grid) if grid else float('nan'):>7.1f} {p:>13.1f} "
-                  f"{statistics.median(physics) if physics else float('nan'):>7.1f} {p / g:>6.2f} "
-                  f"{f'{grid_truncated}/{physics_truncated}':>14}", flush=True)
+            (g, g_median), (p, p_median) = mean_and_median(grid), mean_and_median(physics)
+            print(f"{scenario:<12} {f'{robots}x{humans}':>6} {g:>10.1f} {g_median:>7.1f} {p:>13.1f} "
+                  f"{p_median:>7.1f} {p / g:>6.2f} {f'{grid_truncated}/{physics_truncated}':>14}", flush=True)
+
+
+def mean_and_median(values: list[float]) -> tuple[float, float]:
+    """Mean and median of ``values``; NaN for both when there are none."""
+    if not values:
+        return math.nan, math.nan
+    return statistics.fmean(values), statistics.median(values)
 
 
 if __name__ == "__main__":

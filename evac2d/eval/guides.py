@@ -313,11 +313,12 @@ class ShepherdGuide:
                 tasks[i] = Task("leave", world.exit_cells)
         self._give_way(world, connectivity, s, tasks)
         for i in robots:
-            moved = s.robot_cell[i] != self._last_cell.get(i)
             if STALL_BY_PROGRESS[connectivity]:
                 nearest = self._nearest_out.get(i, math.inf) if tasks[i].mode == "lead" else math.inf
                 moved = out[s.robot_cell[i]] < nearest - 0.5
                 self._nearest_out[i] = out[s.robot_cell[i]] if moved else nearest
+            else:
+                moved = s.robot_cell[i] != self._last_cell.get(i)
             self._stall[i] = 0 if moved or tasks[i].mode != "lead" else self._stall.get(i, 0) + 1
             self._last_cell[i] = s.robot_cell[i]
         self.tasks = tasks

@@ -246,6 +246,18 @@ def hand_scene(world: GuideMap, robots: list[tuple[int, int]], humans: list[tupl
                  exit_distance=[math.inf] * len(humans))
 
 
+def hand_codes(world: GuideMap, scene: Scene) -> list[int]:
+    """The code grid of a hand-built scene."""
+    codes = [WALL if wall else EMPTY for wall in world.wall]
+    for p in world.exit_cells:
+        codes[p] = EXIT
+    for p in scene.human_cell:
+        codes[p] = HUMAN
+    for p in scene.robot_cell:
+        codes[p] = ROBOT
+    return codes
+
+
 def test_a_human_drawn_away_for_a_moment_stays_with_the_robot_leading_it():
     world = GuideMap(make_map(WIDE))
     vision = room_config().vision
@@ -347,12 +359,7 @@ def test_a_grid_robot_fetching_does_not_wait_for_followers_falling_out_of_sight(
         guide = ShepherdGuide()
         world = guide.guide_map(world_map)
         scene = hand_scene(world, [(2, 9)], [(2, 3), (6, 16)], follows=[0, -1])
-        codes = [WALL if wall else EMPTY for wall in world.wall]
-        for p in world.exit_cells:
-            codes[p] = EXIT
-        codes[scene.robot_cell[0]] = ROBOT
-        for p in scene.human_cell:
-            codes[p] = HUMAN
+        codes = hand_codes(world, scene)
         engine = SimpleNamespace(mode="grid", config=config)
         task = Task("fetch", (scene.human_cell[1],), 1, [0])
         action, cell = guide._choose_move(engine, world, scene, 0, task, codes, "grid")
@@ -389,18 +396,6 @@ PASSAGE = [
     "#........#",
     "##########",
 ]
-
-
-def hand_codes(world: GuideMap, scene: Scene) -> list[int]:
-    """The code grid of a hand-built scene."""
-    codes = [WALL if wall else EMPTY for wall in world.wall]
-    for p in world.exit_cells:
-        codes[p] = EXIT
-    for p in scene.human_cell:
-        codes[p] = HUMAN
-    for p in scene.robot_cell:
-        codes[p] = ROBOT
-    return codes
 
 
 @pytest.mark.parametrize("passes", [False, True])
