@@ -20,13 +20,16 @@ The shepherd plans once per round (:meth:`ShepherdGuide._plan`):
    a group takes only humans within :data:`COLLECT_RADIUS` that are not
    farther from the exit than itself, except that in the grid a robot keeps the
    claim it was fetching when humans join it on the way
-   (:data:`KEEP_FETCHING`). One claim per robot, one robot per human.
+   (:data:`KEEP_FETCHING`). In physics a robot does not claim a human while a
+   follower of another robot stands between them (:data:`NO_CROSSING`).
+   One claim per robot, one robot per human.
 3. Tasks: ``fetch`` the claimed human (walk toward it; within :data:`APPROACH`
    cells and in sight, wait for it to follow; in the grid it does not wait
    for followers falling out of sight, :data:`FETCH_WAITS`), ``lead`` the
    group to a free spot beside a door (:mod:`evac2d.eval.guide_world`; a follower who sees the
-   door from there prefers it to the robot and walks out), ``park`` on a free
-   spot when there is nothing to do (a beacon for anyone who sees it; the grid
+   door from there prefers it to the robot and walks out), ``escort``
+   (physics, :data:`ESCORT`) walk behind the nearest fetching robot instead of
+   parking, ``park`` on a free spot when there is nothing to do (a beacon for anyone who sees it; the grid
    robot in the doorway would block it, the spots are beside it), ``leave``
    (step onto an exit) when nobody inside is needy and the robot has no spot
    (grid, ``evacuate``), when it is idle beyond the :data:`IDLE_ROBOTS` nearest an exit
@@ -58,7 +61,7 @@ from typing import Any
 import numpy as np
 
 from evac2d.actions import ACTION_DIRECTIONS, ACTION_OFFSETS, STAY
-from evac2d.eval.guide_world import GuideMap, Scene, distance, read_scene
+from evac2d.eval.guide_world import STEAL_COST, GuideMap, Scene, distance, read_scene
 from evac2d.geometry import exit_distance_field, nearest_exit_distance
 from evac2d.maps import EMPTY, EXIT, GridMap
 
@@ -98,6 +101,19 @@ lowest index: a rule a robot can read from its own window, so a policy cloned fr
 others leave (None: all park). Grid: a parked robot is one more body and beacon in the way of the groups the others
 lead, and one robot waiting beside the door is beacon enough; physics robots with nothing to do leave anyway unless
 somebody is needy (not tuned)."""
+NO_CROSSING = {"grid": False, "physics": True}
+"""Per mode: a robot does not claim a needy human while a follower of another robot stands between them (at least
+a cell nearer the human by walking distance than the robot, and farther from an exit). Physics: a human follows
+the nearest robot in sight, so a robot walking past a group coming out takes it back in with it, and the robot
+that would pass backed off in front of the group instead (layout_3: the group's leader waited for the followers
+drawn away, the robot in front held those who saw the door), for tens of rounds; now it waits for the group to
+come out (200 episodes, seeds 5000..5199: layout_3 76.50 % evacuated against 70.60 %, layout_1 81.15 % against
+81.00 %)."""
+ESCORT = {"grid": False, "physics": True}
+"""Per mode: a robot that would park while another one fetches walks behind the nearest fetching robot, within
+:data:`APPROACH` cells, instead of waiting beside a door (with :data:`NO_CROSSING`, 200 episodes, seeds
+5000..5199: layout_1 83.45 % evacuated against 81.15 %, layout_3 77.50 % against 76.50 %): the robots come back
+with the group together, and a follower who loses sight of one robot may see another."""
 TRAIL_COST = 2.0
 """Score per cell the nearest follower would trail beyond :data:`LEAD_MAX` (the others queue behind it)."""
 LOST_COST = 20.0
@@ -122,7 +138,7 @@ SPOT_QUEUE_COST = 6.0
 """A queue spot counts this much farther than a spot."""
 KEEP_GAP = math.sqrt(2.0) + 1e-9
 """Humans never end a move within this distance of the robot they follow (the paper's rule)."""
-_RANK = {"lead": 3, "fetch": 2}
+_RANK = {"lead": 3, "fetch": 2, "escort": 1}
 
 
 class ScriptedGuide:
@@ -173,7 +189,7 @@ class Task:
     """One robot's job for a round.
 
     Attributes:
-        mode: ``"fetch"``, ``"lead"``, ``"park"``, ``"leave"`` or ``"yield"``.
+        mode: ``"fetch"``, ``"lead"``, ``"escort"``, ``"park"``, ``"leave"`` or ``"yield"``.
         targets: Flat cells the robot walks to (its goal field's zeros).
         human: The claimed human (``fetch``), else -1.
         dependents: Needy humans following the robot.
@@ -254,7 +270,15 @@ class ShepherdGuide:
         out = world.field(connectivity, world.exit_cells, lanes=False)
         previous, self.claims = self.claims, {}
 
+        def crosses_group(i: int, h: int) -> bool:
+            to_human = world.field(connectivity, (s.human_cell[h],))
+            mine, my_out = to_human[s.robot_cell[i]], out[s.robot_cell[i]]
+            return any(to_human[s.human_cell[m]] + 1.0 < mine and out[s.human_cell[m]] > my_out
+                       for j in robots if j != i for m in group[j])
+
         def may_claim(i: int, h: int) -> bool:
+            if NO_CROSSING[connectivity] and crosses_group(i, h):
+                return False
             d = world.field(connectivity, (s.human_cell[h],))[s.robot_cell[i]]
             if d == math.inf or not group[i]:
                 return d < math.inf
@@ -291,6 +315,8 @@ class ShepherdGuide:
                 tasks[i] = Task("leave", world.exit_cells)
             else:
                 tasks[i] = Task("park")
+        if ESCORT[connectivity]:
+            self._escort(world, connectivity, s, tasks)
         idle_max = IDLE_ROBOTS[connectivity]
         if idle_max is not None:
             idle = sorted((i for i in robots if tasks[i].mode == "park"), key=lambda i: (out[s.robot_cell[i]], i))
@@ -322,6 +348,17 @@ class ShepherdGuide:
             self._stall[i] = 0 if moved or tasks[i].mode != "lead" else self._stall.get(i, 0) + 1
             self._last_cell[i] = s.robot_cell[i]
         self.tasks = tasks
+
+    @staticmethod
+    def _escort(world: GuideMap, connectivity: str, s: Scene, tasks: dict[int, Task]) -> None:
+        """Robots that would park walk behind the nearest fetching robot they can reach (:data:`ESCORT`)."""
+        fetchers = [j for j, task in tasks.items() if task.mode == "fetch"]
+        for i, task in tasks.items():
+            if task.mode != "park" or not fetchers:
+                continue
+            cost, j = min((world.field(connectivity, (s.robot_cell[j],))[s.robot_cell[i]], j) for j in fetchers)
+            if cost < math.inf:
+                tasks[i] = Task("escort", (s.robot_cell[j],))
 
     def _assign_guides(self, world: GuideMap, vision: float, s: Scene) -> None:
         """Fill ``s.guide``: the robot each human belongs to, kept from round to round.
@@ -424,7 +461,7 @@ class ShepherdGuide:
         :data:`TRAIL_COST` per cell the nearest follower trails beyond
         :data:`LEAD_MAX`. Drawing a human away from an exit or another robot
         costs :data:`~evac2d.eval.guide_world.ATTRACT_COST` /
-        :data:`~evac2d.eval.guide_world.STEAL_COST`. A robot without followers
+        :data:`~evac2d.eval.guide_world.STEAL_COST` (not for an escort). A robot without followers
         blocked by bodies takes a short detour over free cells.
         """
         p = s.robot_cell[i]
@@ -438,9 +475,11 @@ class ShepherdGuide:
         vision, handicap = engine.config.vision, engine.config.robot_handicap
         pull = s.pulls(i, handicap, own=connectivity == "physics")
         group = [h for h, inside in enumerate(s.human_inside) if inside and s.guide[h] == i and h not in pull]
-        if task.mode == "fetch":
-            h = task.human
-            if distance(s.robot_rc[i], s.human_rc[h]) <= APPROACH and world.sees(p, s.human_cell[h]):
+        if task.mode == "escort":  # it comes to help: drawing another robot's followers costs nothing
+            pull = {h: pulled for h, pulled in pull.items() if pulled[1] != STEAL_COST}
+        if task.mode in ("fetch", "escort"):
+            at = s.human_rc[task.human] if task.mode == "fetch" else world.rc(task.targets[0])
+            if distance(s.robot_rc[i], at) <= APPROACH and world.sees(p, task.targets[0]):
                 field_ = [0.0] * len(field_)  # arrived: stand still unless the followers gain by a move
         sees, exit_distance = world.exit_view(vision)
         out = world.field(connectivity, world.exit_cells, lanes=False)

@@ -433,3 +433,50 @@ def test_a_leading_robot_pacing_beside_a_passage_counts_as_stalled_in_physics(mo
         assert guide.tasks[0].mode == "lead"
         stalls.append(guide._stall[0])
     assert stalls == ([0] * 6 if mode == "grid" else [0, 1, 2, 3, 4, 5])
+
+
+@pytest.mark.parametrize("no_crossing", [False, True])
+def test_a_physics_robot_does_not_claim_a_human_behind_another_robots_group(monkeypatch, no_crossing):
+    # robot 1 leads human 1 up through the passage; robot 0 waits above, and the needy human 0 is at the far end
+    # of the lower room. Walking to it robot 0 would meet human 1 on the way (the nearest robot in sight takes a
+    # follower with it), so with NO_CROSSING it claims nobody until the group is out; robot 1 has a group and
+    # collects only humans near it
+    monkeypatch.setitem(guides_module.NO_CROSSING, "physics", no_crossing)
+    guide = ShepherdGuide()
+    world = guide.guide_map(make_map(WIDE))
+    scene = hand_scene(world, [(1, 3), (4, 9)], [(6, 16), (5, 11)], follows=[-1, 1])
+    guide._plan(SimpleNamespace(mode="physics", config=room_config(n_humans=2)), world, scene)
+    assert guide.claims == ({} if no_crossing else {0: 0}), guide.claims
+    assert guide.tasks[1].mode == "lead" and guide.tasks[1].dependents == [1]
+    assert guide.tasks[0].mode == ("park" if no_crossing else "fetch")
+    # once the group has passed it (human 1 nearer the door than robot 0) it goes
+    scene = hand_scene(world, [(2, 8), (1, 3)], [(6, 16), (1, 5)], follows=[-1, 1])
+    guide._plan(SimpleNamespace(mode="physics", config=room_config(n_humans=2)), world, scene)
+    assert guide.claims == {0: 0}, guide.claims
+
+
+@pytest.mark.parametrize("mode", ["grid", "physics"])
+def test_an_idle_physics_robot_walks_behind_the_fetching_one(mode):
+    # one needy human at the far end of the lower room: robot 0 (nearer) fetches it; robot 1 has nothing to do.
+    # In physics it escorts robot 0 (ESCORT: it walks toward it and waits within APPROACH cells in sight); in the
+    # grid it parks (or leaves, IDLE_ROBOTS)
+    guide = ShepherdGuide()
+    world = guide.guide_map(make_map(WIDE))
+    engine = SimpleNamespace(mode=mode, config=room_config(n_humans=1))
+    scene = hand_scene(world, [(2, 9), (1, 3)], [(6, 16)], follows=[-1])
+    guide._plan(engine, world, scene)
+    assert guide.claims == {0: 0} and guide.tasks[0].mode == "fetch"
+    if mode == "grid":
+        assert guide.tasks[1].mode in ("park", "leave")
+        return
+    assert guide.tasks[1].mode == "escort" and guide.tasks[1].targets == (scene.robot_cell[0],)
+    connectivity = "physics"
+    to_fetcher = world.field(connectivity, (scene.robot_cell[0],))
+    _, cell = guide._choose_move(engine, world, scene, 1, guide.tasks[1], hand_codes(world, scene), connectivity)
+    assert to_fetcher[cell] < to_fetcher[scene.robot_cell[1]]
+    # within APPROACH cells of the fetcher and in sight: it waits there
+    scene = hand_scene(world, [(2, 9), (2, 7)], [(6, 16)], follows=[-1])
+    guide._plan(engine, world, scene)
+    assert guide.tasks[1].mode == "escort"
+    _, cell = guide._choose_move(engine, world, scene, 1, guide.tasks[1], hand_codes(world, scene), connectivity)
+    assert cell == scene.robot_cell[1]
