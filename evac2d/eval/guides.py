@@ -29,8 +29,9 @@ The shepherd plans once per round (:meth:`ShepherdGuide._plan`):
    group to a free spot beside a door (:mod:`evac2d.eval.guide_world`; a follower who sees the
    door from there prefers it to the robot and walks out), ``escort``
    (physics, :data:`ESCORT`) walk behind the nearest fetching robot instead of
-   parking, ``park`` on a free spot when there is nothing to do (a beacon for anyone who sees it; the grid
-   robot in the doorway would block it, the spots are beside it), ``leave``
+   parking, ``park`` on a free spot when there is nothing to do (a beacon for
+   anyone who sees it; the grid robot in the doorway would block it, the spots
+   are beside it), ``leave``
    (step onto an exit) when nobody inside is needy and the robot has no spot
    (grid, ``evacuate``), when it is idle beyond the :data:`IDLE_ROBOTS` nearest an exit
    (grid, even while somebody is needy), or at once (physics, where a body
@@ -61,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from evac2d.actions import ACTION_DIRECTIONS, ACTION_OFFSETS, STAY
-from evac2d.eval.guide_world import STEAL_COST, GuideMap, Scene, distance, read_scene
+from evac2d.eval.guide_world import GuideMap, Scene, distance, read_scene
 from evac2d.geometry import exit_distance_field, nearest_exit_distance
 from evac2d.maps import EMPTY, EXIT, GridMap
 
@@ -476,7 +477,8 @@ class ShepherdGuide:
         pull = s.pulls(i, handicap, own=connectivity == "physics")
         group = [h for h, inside in enumerate(s.human_inside) if inside and s.guide[h] == i and h not in pull]
         if task.mode == "escort":  # it comes to help: drawing another robot's followers costs nothing
-            pull = {h: pulled for h, pulled in pull.items() if pulled[1] != STEAL_COST}
+            pull = {h: pulled for h, pulled in pull.items()
+                    if not (s.guide[h] not in (-1, i) and s.robot_inside[s.guide[h]])}
         if task.mode in ("fetch", "escort"):
             at = s.human_rc[task.human] if task.mode == "fetch" else world.rc(task.targets[0])
             if distance(s.robot_rc[i], at) <= APPROACH and world.sees(p, task.targets[0]):
