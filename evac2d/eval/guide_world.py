@@ -247,13 +247,15 @@ class Scene:
         if not self.guide:
             self.guide = list(self.follows)
 
-    def pulls(self, i: int, handicap: float, own: bool = False) -> dict[int, tuple[float, float]]:
+    def pulls(self, i: int, handicap: float, own: bool = False,
+              others: bool = True) -> dict[int, tuple[float, float]]:
         """Humans robot ``i`` should not draw to itself: ``h -> (score of h's current target, cost)``.
 
         Those walking out alone (cost :data:`ATTRACT_COST`) and those belonging to
         another robot (:attr:`guide`, cost :data:`STEAL_COST`); a human is drawn to a robot
         ``d`` cells away in sight when ``d + handicap`` is below the score.
-        With ``own``, also the robot's own followers who see an exit.
+        With ``own``, also the robot's own followers who see an exit; without
+        ``others``, not those belonging to another robot.
         """
         pulls = {}
         for h, inside in enumerate(self.human_inside):
@@ -261,6 +263,8 @@ class Scene:
             if not inside or (j == i and not (own and self.sees_exit[h])):
                 continue
             if j >= 0 and j != i and self.robot_inside[j]:
+                if not others:
+                    continue
                 pulls[h] = (distance(self.human_rc[h], self.robot_rc[j]) + handicap, STEAL_COST)
             elif self.sees_exit[h]:
                 pulls[h] = (self.exit_distance[h], ATTRACT_COST)

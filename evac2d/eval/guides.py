@@ -354,8 +354,10 @@ class ShepherdGuide:
     def _escort(world: GuideMap, connectivity: str, s: Scene, tasks: dict[int, Task]) -> None:
         """Robots that would park walk behind the nearest fetching robot they can reach (:data:`ESCORT`)."""
         fetchers = [j for j, task in tasks.items() if task.mode == "fetch"]
+        if not fetchers:
+            return
         for i, task in tasks.items():
-            if task.mode != "park" or not fetchers:
+            if task.mode != "park":
                 continue
             cost, j = min((world.field(connectivity, (s.robot_cell[j],))[s.robot_cell[i]], j) for j in fetchers)
             if cost < math.inf:
@@ -474,11 +476,9 @@ class ShepherdGuide:
                 if codes[q] == EXIT:
                     return k, q
         vision, handicap = engine.config.vision, engine.config.robot_handicap
-        pull = s.pulls(i, handicap, own=connectivity == "physics")
+        # an escort comes to help: drawing another robot's followers costs it nothing
+        pull = s.pulls(i, handicap, own=connectivity == "physics", others=task.mode != "escort")
         group = [h for h, inside in enumerate(s.human_inside) if inside and s.guide[h] == i and h not in pull]
-        if task.mode == "escort":  # it comes to help: drawing another robot's followers costs nothing
-            pull = {h: pulled for h, pulled in pull.items()
-                    if not (s.guide[h] not in (-1, i) and s.robot_inside[s.guide[h]])}
         if task.mode in ("fetch", "escort"):
             at = s.human_rc[task.human] if task.mode == "fetch" else world.rc(task.targets[0])
             if distance(s.robot_rc[i], at) <= APPROACH and world.sees(p, task.targets[0]):
