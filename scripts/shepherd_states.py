@@ -7,7 +7,10 @@ robot whose shepherd task is ``lead``, ``fetch``, ``escort``, ...), ``held``
 nobody). The script prints, per state, its share of the human-rounds and how
 many cells nearer an exit (walking distance) a human in it gets per round,
 and the cells (in 3 x 3 blocks) where a follower of a leading robot became
-needy and alone: where groups lose people. Objective ``evacuate``,
+needy and alone: where groups lose people. For the robots it prints the share
+of robot-rounds per shepherd task and the share of rounds in which a robot
+parks or escorts while a needy human nobody follows waits unclaimed (a robot
+with nothing to do while somebody needs one). Objective ``evacuate``,
 ``max_cycles`` 1000, seeds ``seed .. seed + episodes - 1``.
 
 Usage::
@@ -40,6 +43,15 @@ def human_state(guide: ShepherdGuide, h: int) -> str:
     return f"led (robot: {task.mode if task else 'done'})"
 
 
+def idle_while_needed(guide: ShepherdGuide) -> bool:
+    """Whether in the shepherd's last plan a robot parks or escorts while a needy human nobody follows is unclaimed."""
+    s = guide.scene
+    claimed = set(guide.claims.values())
+    waiting = any(inside and not s.sees_exit[h] and s.follows[h] < 0 and h not in claimed
+                  for h, inside in enumerate(s.human_inside))
+    return waiting and any(task.mode in ("park", "escort") for task in guide.tasks.values())
+
+
 @dataclasses.dataclass
 class StateReport:
     """What :func:`measure` counts over the episodes.
@@ -49,12 +61,18 @@ class StateReport:
         rounds: Human-rounds spent in each state.
         gain: Cells nearer an exit (walking distance) gained in each state, summed over its human-rounds.
         lost: Per 3 x 3 block (its top-left cell), times a leading robot's follower was left needy and alone.
+        tasks: Robot-rounds spent in each shepherd task.
+        plans: Rounds planned.
+        idle_while_needed: Rounds in which :func:`idle_while_needed` held.
     """
 
     evacuated_pct: float
     rounds: collections.Counter[str]
     gain: collections.Counter[str]
     lost: collections.Counter[tuple[int, int]]
+    tasks: collections.Counter[str] = dataclasses.field(default_factory=collections.Counter)
+    plans: int = 0
+    idle_while_needed: int = 0
 
 
 def measure(scenario: str, mode: str, episodes: int, seed: int) -> StateReport:
@@ -71,6 +89,9 @@ def measure(scenario: str, mode: str, episodes: int, seed: int) -> StateReport:
             return
         world = guide.guide_map(env.engine.grid_map)
         out = world.field("grid" if mode == "grid" else "physics", world.exit_cells, lanes=False)
+        report.plans += 1
+        report.tasks.update(task.mode for task in guide.tasks.values())
+        report.idle_while_needed += idle_while_needed(guide)
         for h, inside in enumerate(s.human_inside):
             if not inside:
                 continue
@@ -116,6 +137,13 @@ def main(argv: list[str] | None = None) -> None:
     print(f"followers of a leading robot left needy and alone: {sum(report.lost.values()) / args.episodes:.1f} "
           "per episode; where (top-left cell of a 3 x 3 block: times): "
           + ", ".join(f"({r}, {c}): {n}" for (r, c), n in report.lost.most_common(5)))
+    robot_rounds = sum(report.tasks.values())
+    if robot_rounds:
+        print("robot-rounds per task: " + ", ".join(f"{task} {100 * n / robot_rounds:.1f} %"
+                                                    for task, n in report.tasks.most_common()))
+    if report.plans:
+        print(f"rounds in which a robot parks or escorts while a needy human nobody follows waits unclaimed: "
+              f"{100 * report.idle_while_needed / report.plans:.1f} %")
 
 
 if __name__ == "__main__":
