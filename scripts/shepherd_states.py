@@ -82,6 +82,7 @@ def measure(scenario: str, mode: str, episodes: int, seed: int) -> StateReport:
     guide = ShepherdGuide()
     report = StateReport(0.0, collections.Counter(), collections.Counter(), collections.Counter())
     last: dict[int, tuple[str, float]] = {}
+    counted_plan: list[object] = [None]
 
     def on_step(_env: object) -> None:
         s = guide.scene
@@ -89,9 +90,11 @@ def measure(scenario: str, mode: str, episodes: int, seed: int) -> StateReport:
             return
         world = guide.guide_map(env.engine.grid_map)
         out = world.field("grid" if mode == "grid" else "physics", world.exit_cells, lanes=False)
-        report.plans += 1
-        report.tasks.update(task.mode for task in guide.tasks.values())
-        report.idle_while_needed += idle_while_needed(guide)
+        if guide.tasks is not counted_plan[0]:  # a new plan (the shepherd makes a new dict each round)
+            counted_plan[0] = guide.tasks
+            report.plans += 1
+            report.tasks.update(task.mode for task in guide.tasks.values())
+            report.idle_while_needed += idle_while_needed(guide)
         for h, inside in enumerate(s.human_inside):
             if not inside:
                 continue
