@@ -560,12 +560,15 @@ def load_scenario(path: str | Path) -> ScenarioConfig:
 
 
 def resolve_scenario(spec: str | Path | ScenarioConfig | None) -> ScenarioConfig:
-    """Turn a preset name, a TOML path or a configuration into a configuration."""
+    """Turn a preset name, a TOML path, a ``.map`` path (the default scenario on it) or a configuration into a
+    configuration."""
     if spec is None:
         return ScenarioConfig()
     if isinstance(spec, ScenarioConfig):
         return spec
     text = str(spec)
+    if text.endswith(".map"):
+        return ScenarioConfig(map=text)  # a map file: the default scenario on that map
     if text.endswith(".toml") or Path(text).is_file():
         return load_scenario(text)
     return preset(text)

@@ -6,7 +6,7 @@ import dataclasses
 
 import pytest
 
-from evac2d.config import ConfigError, ScenarioConfig, load_scenario, preset, preset_names
+from evac2d.config import ConfigError, ScenarioConfig, load_scenario, preset, preset_names, resolve_scenario
 
 
 def test_defaults_are_the_papers():
@@ -68,3 +68,10 @@ def test_toml_loading(tmp_path):
     path.write_text("n_humans = \n")
     with pytest.raises(ConfigError, match="malformed TOML"):
         load_scenario(path)
+
+
+def test_a_map_file_given_as_the_scenario_is_the_default_scenario_on_that_map(tmp_path):
+    path = tmp_path / "office.map"
+    path.write_text("name: office\ncell_size: 0.5\n\n#E#\n#.#\n###\n")
+    assert resolve_scenario(str(path)) == ScenarioConfig(map=str(path))
+    assert resolve_scenario(path) == ScenarioConfig(map=str(path))
