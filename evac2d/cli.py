@@ -72,7 +72,8 @@ def scenario_from_args(args: argparse.Namespace) -> ScenarioConfig:
 
 
 def _add_scenario_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenario", default=None, type=_non_empty("a preset name or a scenario .toml file"),
+    parser.add_argument("--scenario", default=None,
+                        type=_non_empty("a preset name, a scenario .toml file or a .map file"),
                         help="preset name (baseline, two_exits, random_exit, layout_1, ...), scenario TOML file "
                              "or .map file (the default scenario on that map)")
     parser.add_argument("--map", default=None, type=_non_empty("a built-in map name or a path to a .map file"),

@@ -82,16 +82,17 @@ def measure(scenario: str, mode: str, episodes: int, seed: int) -> StateReport:
     guide = ShepherdGuide()
     report = StateReport(0.0, collections.Counter(), collections.Counter(), collections.Counter())
     last: dict[int, tuple[str, float]] = {}
-    counted_plan: list[object] = [None]
+    counted_plan: object = None
 
     def on_step(_env: object) -> None:
+        nonlocal counted_plan
         s = guide.scene
         if s is None:
             return
         world = guide.guide_map(env.engine.grid_map)
         out = world.field("grid" if mode == "grid" else "physics", world.exit_cells, lanes=False)
-        if guide.tasks is not counted_plan[0]:  # a new plan (the shepherd makes a new dict each round)
-            counted_plan[0] = guide.tasks
+        if guide.tasks is not counted_plan:  # a new plan (the shepherd makes a new dict each round)
+            counted_plan = guide.tasks
             report.plans += 1
             report.tasks.update(task.mode for task in guide.tasks.values())
             report.idle_while_needed += idle_while_needed(guide)

@@ -271,16 +271,16 @@ class ShepherdGuide:
         out = world.field(connectivity, world.exit_cells, lanes=False)
         previous, self.claims = self.claims, {}
 
-        def crosses_group(i: int, h: int) -> bool:
-            to_human = world.field(connectivity, (s.human_cell[h],))
+        def crosses_group(i: int, to_human: list[float]) -> bool:
             mine, my_out = to_human[s.robot_cell[i]], out[s.robot_cell[i]]
             return any(to_human[s.human_cell[m]] + 1.0 < mine and out[s.human_cell[m]] > my_out
                        for j in robots if j != i for m in group[j])
 
         def may_claim(i: int, h: int) -> bool:
-            if NO_CROSSING[connectivity] and crosses_group(i, h):
+            to_human = world.field(connectivity, (s.human_cell[h],))
+            if NO_CROSSING[connectivity] and crosses_group(i, to_human):
                 return False
-            d = world.field(connectivity, (s.human_cell[h],))[s.robot_cell[i]]
+            d = to_human[s.robot_cell[i]]
             if d == math.inf or not group[i]:
                 return d < math.inf
             if (KEEP_FETCHING[connectivity] and previous.get(i) == h
