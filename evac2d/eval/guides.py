@@ -18,7 +18,7 @@ The shepherd plans once per round (:meth:`ShepherdGuide._plan`):
    human's walking distance out: the deep ones first) first, a robot keeping its own
    claim unless another is :data:`CLAIM_STICKINESS` cells nearer; a robot with
    a group takes only humans within :data:`COLLECT_RADIUS` that are not
-   farther from the exit than itself, except that in the grid a robot keeps the
+   farther from the exit than itself, except that a robot keeps the
    claim it was fetching when humans join it on the way
    (:data:`KEEP_FETCHING`). In physics a robot does not claim a human while a
    follower of another robot stands between them (:data:`NO_CROSSING`).
@@ -78,20 +78,23 @@ CLAIM_STICKINESS = 3.0
 """A robot keeps its claim unless another robot is this much nearer (walking distance, cells)."""
 APPROACH = 3.0
 """A fetching robot stops this close (cells) to its human when in sight, and waits for it to follow."""
-FAR_WEIGHT = {"grid": 1.5, "physics": 0.0}
+FAR_WEIGHT = {"grid": 1.5, "physics": 1.5}
 """Per mode: a claim counts this much nearer per cell its human walks out (walking distance), so the robots
 fetch the humans deep inside first (the last one out sets the evacuation time) and collect the nearer ones on
-the way back. Physics keeps plain nearest pairs (not tuned there)."""
+the way back. Physics: with :data:`KEEP_FETCHING`, 100 episodes, seeds 1000..1099: layout_1 84.00 % evacuated
+against 82.00 % with nearest pairs, layout_3 80.70 % against 78.90 %, episodes truncated 62 and 70 % against
+79 and 87 %; 0.75 or 3.0 instead of 1.5 gave 82.60 / 78.40 and 83.20 / 81.80."""
 LEAD_MAX = {"grid": 2.5, "physics": 5.0}
 """Per mode: a leading robot waits when its nearest follower would trail more than this (cells); physics
 followers brake as they near the robot (at (distance - gap) / 0.5 s with at most 64 bodies, the brake time of
 :class:`~evac2d.humans.follower.FollowerModel`), so they keep up only from farther.
 Grid: a follower at most a diagonal-and-a-step (sqrt 5) behind; humans move at random a quarter of the time,
 and a robot pulling ahead only spreads its group out in the passages."""
-KEEP_FETCHING = {"grid": True, "physics": False}
+KEEP_FETCHING = {"grid": True, "physics": True}
 """Per mode: a fetching robot that humans join on its way keeps its claim (without it, a robot with a group claims
 only humans near it and not deeper inside, so it turns back with whoever it met and the deep human waits for the
-next trip). Grid: the deep humans set the evacuation time (layout_3's lower room); physics unchanged (not tuned)."""
+next trip). The deep humans set the evacuation time (layout_3's lower room). Physics: only together with
+:data:`FAR_WEIGHT` (before :data:`NO_CROSSING` and :data:`ESCORT` either alone or both lost on layout_3)."""
 FETCH_WAITS = {"grid": False, "physics": True}
 """Per mode: whether a fetching robot waits for followers who would lose sight of it (:data:`LOST_COST`). Grid:
 it goes on; a human who sees no robot and no exit stays where it is (but for its random moves), and the robot
