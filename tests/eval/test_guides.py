@@ -290,14 +290,15 @@ def test_robots_fetch_from_different_clusters():
     assert {guide.tasks[0].mode, guide.tasks[1].mode} == {"fetch"}
 
 
-def test_a_robot_fetches_the_human_deep_inside_first(monkeypatch):
+@pytest.mark.parametrize("mode", ["grid", "physics"])
+def test_a_robot_fetches_the_human_deep_inside_first(monkeypatch, mode):
     # the robot above the passage: one needy human just below it, one at the far end of the lower room;
     # it fetches the far one first (the near one is on its way back), plain nearest pairs would take the near one
     world_map = make_map(WIDE)
-    engine = SimpleNamespace(mode="grid", config=room_config(n_humans=2))
+    engine = SimpleNamespace(mode=mode, config=room_config(n_humans=2))
     for weight, claimed in ((None, 1), (0.0, 0)):
         if weight is not None:
-            monkeypatch.setitem(guides_module.FAR_WEIGHT, "grid", weight)
+            monkeypatch.setitem(guides_module.FAR_WEIGHT, mode, weight)
         guide = ShepherdGuide()
         world = guide.guide_map(world_map)
         scene = hand_scene(world, [(2, 9)], [(4, 9), (6, 16)], follows=[-1, -1])
@@ -305,14 +306,16 @@ def test_a_robot_fetches_the_human_deep_inside_first(monkeypatch):
         assert guide.claims == {0: claimed}, (weight, guide.claims)
 
 
-def test_a_fetching_robot_that_humans_join_on_the_way_keeps_its_claim(monkeypatch):
+@pytest.mark.parametrize("engine_mode", ["grid", "physics"])
+def test_a_fetching_robot_that_humans_join_on_the_way_keeps_its_claim(monkeypatch, engine_mode):
     # robot 0 went below the passage to fetch human 1 at the far end of the lower room; human 0 joined it on the
-    # way. In the grid it goes on to human 1 (KEEP_FETCHING); otherwise a robot with a group claims only humans
+    # way. It goes on to human 1 (KEEP_FETCHING); otherwise a robot with a group claims only humans
     # near it and not deeper inside, so it would turn back with human 0 and leave human 1 for another trip
     world_map = make_map(WIDE)
-    engine = SimpleNamespace(mode="grid", config=room_config(n_robots=1, n_humans=2))
-    for keep, mode in ((True, "fetch"), (False, "lead")):
-        monkeypatch.setitem(guides_module.KEEP_FETCHING, "grid", keep)
+    engine = SimpleNamespace(mode=engine_mode, config=room_config(n_robots=1, n_humans=2))
+    for keep, mode in ((None, "fetch"), (False, "lead")):
+        if keep is not None:
+            monkeypatch.setitem(guides_module.KEEP_FETCHING, engine_mode, keep)
         guide = ShepherdGuide()
         world = guide.guide_map(world_map)
         guide.claims = {0: 1}
@@ -320,7 +323,7 @@ def test_a_fetching_robot_that_humans_join_on_the_way_keeps_its_claim(monkeypatc
         scene = hand_scene(world, [(4, 8)], [(4, 10), (6, 17)], follows=[0, -1])
         guide._plan(engine, world, scene)
         assert guide.tasks[0].mode == mode and guide.tasks[0].dependents == [0], (keep, guide.tasks)
-        assert guide.claims == ({0: 1} if keep else {}), (keep, guide.claims)
+        assert guide.claims == ({0: 1} if mode == "fetch" else {}), (keep, guide.claims)
 
 
 def test_grid_robots_idle_beyond_the_first_leave():
