@@ -78,8 +78,8 @@ CLAIM_STICKINESS = 3.0
 """A robot keeps its claim unless another robot is this much nearer (walking distance, cells)."""
 APPROACH = 3.0
 """A fetching robot stops this close (cells) to its human when in sight, and waits for it to follow."""
-FAR_WEIGHT = {"grid": 1.5, "physics": 1.5}
-"""Per mode: a claim counts this much nearer per cell its human walks out (walking distance), so the robots
+FAR_WEIGHT = 1.5
+"""A claim counts this much nearer per cell its human walks out (walking distance), so the robots
 fetch the humans deep inside first (the last one out sets the evacuation time) and collect the nearer ones on
 the way back. Physics: with :data:`KEEP_FETCHING`, 100 episodes, seeds 1000..1099: layout_1 84.00 % evacuated
 against 82.00 % with nearest pairs, layout_3 80.70 % against 78.90 %, episodes truncated 62 and 70 % against
@@ -90,8 +90,8 @@ followers brake as they near the robot (at (distance - gap) / 0.5 s with at most
 :class:`~evac2d.humans.follower.FollowerModel`), so they keep up only from farther.
 Grid: a follower at most a diagonal-and-a-step (sqrt 5) behind; humans move at random a quarter of the time,
 and a robot pulling ahead only spreads its group out in the passages."""
-KEEP_FETCHING = {"grid": True, "physics": True}
-"""Per mode: a fetching robot that humans join on its way keeps its claim (without it, a robot with a group claims
+KEEP_FETCHING = True
+"""A fetching robot that humans join on its way keeps its claim (without it, a robot with a group claims
 only humans near it and not deeper inside, so it turns back with whoever it met and the deep human waits for the
 next trip). The deep humans set the evacuation time (layout_3's lower room). Physics: only together with
 :data:`FAR_WEIGHT` (before :data:`NO_CROSSING` and :data:`ESCORT` either alone or both lost on layout_3)."""
@@ -286,7 +286,7 @@ class ShepherdGuide:
             d = to_human[s.robot_cell[i]]
             if d == math.inf or not group[i]:
                 return d < math.inf
-            if (KEEP_FETCHING[connectivity] and previous.get(i) == h
+            if (KEEP_FETCHING and previous.get(i) == h
                     and self.tasks.get(i, Task("park")).mode == "fetch"):  # it was fetching h last round
                 return True  # humans joined it on the way: it goes on to the one it was fetching
             return d <= COLLECT_RADIUS[connectivity] and out[s.human_cell[h]] <= out[s.robot_cell[i]] + 1.0
@@ -295,7 +295,7 @@ class ShepherdGuide:
         for h in range(n_h):
             if needy[h] and s.guide[h] < 0:
                 to_human = world.field(connectivity, (s.human_cell[h],))
-                far = FAR_WEIGHT[connectivity] * out[s.human_cell[h]] if out[s.human_cell[h]] < math.inf else 0.0
+                far = FAR_WEIGHT * out[s.human_cell[h]] if out[s.human_cell[h]] < math.inf else 0.0
                 pairs += [(to_human[s.robot_cell[i]] - far - (CLAIM_STICKINESS if previous.get(i) == h else 0.0),
                            i, h) for i in robots if may_claim(i, h)]
         covered: set[int] = set()  # needy humans near a claimed one: its robot collects them on the way

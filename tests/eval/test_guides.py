@@ -298,7 +298,7 @@ def test_a_robot_fetches_the_human_deep_inside_first(monkeypatch, mode):
     engine = SimpleNamespace(mode=mode, config=room_config(n_humans=2))
     for weight, claimed in ((None, 1), (0.0, 0)):
         if weight is not None:
-            monkeypatch.setitem(guides_module.FAR_WEIGHT, mode, weight)
+            monkeypatch.setattr(guides_module, "FAR_WEIGHT", weight)
         guide = ShepherdGuide()
         world = guide.guide_map(world_map)
         scene = hand_scene(world, [(2, 9)], [(4, 9), (6, 16)], follows=[-1, -1])
@@ -315,7 +315,7 @@ def test_a_fetching_robot_that_humans_join_on_the_way_keeps_its_claim(monkeypatc
     engine = SimpleNamespace(mode=engine_mode, config=room_config(n_robots=1, n_humans=2))
     for keep, mode in ((None, "fetch"), (False, "lead")):
         if keep is not None:
-            monkeypatch.setitem(guides_module.KEEP_FETCHING, engine_mode, keep)
+            monkeypatch.setattr(guides_module, "KEEP_FETCHING", keep)
         guide = ShepherdGuide()
         world = guide.guide_map(world_map)
         guide.claims = {0: 1}
