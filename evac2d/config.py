@@ -223,7 +223,7 @@ GENERATED_MAP = "generated"
 RULE_SETS = ("paper",)
 
 
-LOCAL_ONLY_FIELDS = ("compass", "exit_view", "claim")
+LOCAL_ONLY_FIELDS = ("compass", "exit_view", "claim", "claim_memory")
 """The true-or-false scenario fields that add to the ``local`` observation (and need it)."""
 
 
@@ -265,6 +265,9 @@ class ScenarioConfig:
         claim: Add to the ``local`` observation a plane of the walking distance to the unattended
             humans the observer claims (it is the nearest free robot to them) and their number
             (``local`` only).
+        claim_memory: With ``claim``, a robot that claimed somebody at the last deal stays a
+            claimant although humans now follow it, as the shepherd's fetching robot keeps its
+            claim when humans join it on the way (``local`` only).
         map_seeds: ``[first, last)`` generator seeds of ``map = "generated"``;
             each episode draws one seed from the range.
         time_limit_s: Physics mode: truncate after this much simulated time
@@ -295,6 +298,7 @@ class ScenarioConfig:
     compass: bool = False
     exit_view: bool = False
     claim: bool = False
+    claim_memory: bool = False
     map_seeds: tuple[int, int] = (0, 1000)
     time_limit_s: float = 0.0
     generator: GeneratorParams = field(default_factory=GeneratorParams)
@@ -339,6 +343,9 @@ class ScenarioConfig:
                 raise ConfigError(f"invalid value for {key!r}: true, but it is a part of the 'local' observation "
                                   f"and the observation is {self.observation!r}; valid: observation = 'local', "
                                   f"or {key} = false")
+        if self.claim_memory and not self.claim:
+            raise ConfigError("invalid value for 'claim_memory': true, but it keeps the claims of the claim plane "
+                              "and claim is false; valid: claim = true, or claim_memory = false")
         seeds = self.map_seeds
         if isinstance(seeds, (list, tuple, np.ndarray)):
             object.__setattr__(self, "map_seeds", seeds := tuple(_plain_number(v) for v in seeds))

@@ -77,7 +77,11 @@ the ninth with the exit view):
   one sees the way to each unattended human, the rule of the scripted
   shepherd's claims in its simplest form (the shepherd also weighs depth and
   keeps claims from round to round), which the needy-distance plane, the
-  same for every robot, does not tell.
+  same for every robot, does not tell. With ``claim_memory = true`` a robot
+  that claimed somebody at the last deal of the episode stays free although
+  humans now follow it, as the shepherd's fetching robot goes on to the human
+  it was fetching when others join it on the way (the observation then
+  depends on the episode so far, not only on the current state).
 
 Then the :data:`LOCAL_GLOBALS`: the fraction of humans still inside, the
 share of the episode's budget used (:attr:`EpisodeClock.fraction_used
@@ -398,6 +402,7 @@ class LocalObserver:
         self.compass = bool(engine.config.compass)
         self.exit_view = bool(engine.config.exit_view)
         self.claim = bool(engine.config.claim)
+        self.claim_memory = bool(getattr(engine.config, "claim_memory", False))
         self.size = local_size(self.window, self.compass, self.exit_view, self.claim)
         self._n_planes = local_planes_size(self.window, self.exit_view, self.claim)
         self._n_channels = len(local_channels(self.exit_view, self.claim))
@@ -411,6 +416,8 @@ class LocalObserver:
         self._view_plane = np.zeros((0, 0), dtype=np.float32)
         self._claims_key: bytes | None = None
         self._claims: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._claimants: frozenset[int] = frozenset()
+        self._claims_round = -1
         self._fields: dict[int, np.ndarray] = {}
         self._all_pairs: tuple[np.ndarray, np.ndarray] | None = None
         self._no_claim = np.ones((0, 0), dtype=np.float32)
@@ -428,6 +435,7 @@ class LocalObserver:
         self._needy_key = None
         self._needy_plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
         self._claims_key = None
+        self._claimants = frozenset()
         self._fields = {}
         self._all_pairs = None
         self._no_claim = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
@@ -491,6 +499,12 @@ class LocalObserver:
         grid_map = self._map
         free_mask = np.array(engine.robot_inside, dtype=bool)
         free_mask[follows[follows >= 0]] = False
+        if self.claim_memory:
+            if engine.round < self._claims_round:  # a new episode
+                self._claimants = frozenset()
+            self._claims_round = engine.round
+            for k in self._claimants:
+                free_mask[k] = bool(engine.robot_inside[k])
         free = np.flatnonzero(free_mask)
         robot_rows, robot_cols = cells_of_points(engine.robot_xy[free], grid_map.cell_size_m, grid_map.shape)
         robot_flat = robot_rows * grid_map.shape[1] + robot_cols
@@ -510,6 +524,7 @@ class LocalObserver:
                     moves = fields[mine].min(axis=0).reshape(rows, cols)
                     plane[h:h + rows, h:h + cols] = np.minimum(moves / (2.0 * self._scale), 1.0)
                     self._claims[int(free[k])] = (unattended_flat[mine], plane)
+            self._claimants = frozenset(self._claims)
         return self._claims.get(robot, (np.zeros(0, dtype=np.int64), self._no_claim))
 
     def _mark(self, plane: np.ndarray, xy: np.ndarray, r0: int, c0: int, inv_cell: float) -> None:
