@@ -265,9 +265,9 @@ class ScenarioConfig:
         claim: Add to the ``local`` observation a plane of the walking distance to the unattended
             humans the observer claims (it is the nearest free robot to them) and their number
             (``local`` only).
-        claim_memory: With ``claim``, a robot that claimed somebody at the last deal stays a
-            claimant although humans now follow it, as the shepherd's fetching robot keeps its
-            claim when humans join it on the way (``local`` only).
+        claim_memory: With ``claim``, a robot that humans now follow keeps the humans it claimed
+            at the last deal while they are unattended, as the shepherd's fetching robot keeps
+            its claim when humans join it on the way (``local`` only).
         map_seeds: ``[first, last)`` generator seeds of ``map = "generated"``;
             each episode draws one seed from the range.
         time_limit_s: Physics mode: truncate after this much simulated time

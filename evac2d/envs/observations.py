@@ -78,10 +78,11 @@ the ninth with the exit view):
   shepherd's claims in its simplest form (the shepherd also weighs depth and
   keeps claims from round to round), which the needy-distance plane, the
   same for every robot, does not tell. With ``claim_memory = true`` a robot
-  that claimed somebody at the last deal of the episode stays free although
-  humans now follow it, as the shepherd's fetching robot goes on to the human
-  it was fetching when others join it on the way (the observation then
-  depends on the episode so far, not only on the current state).
+  that humans now follow keeps the humans it claimed at the last deal of the
+  episode while they are unattended (the others are dealt as before), as the
+  shepherd's fetching robot goes on to the human it was fetching when others
+  join it on the way; the observation then depends on the episode so far, not
+  only on the current state.
 
 Then the :data:`LOCAL_GLOBALS`: the fraction of humans still inside, the
 share of the episode's budget used (:attr:`EpisodeClock.fraction_used
@@ -416,7 +417,7 @@ class LocalObserver:
         self._view_plane = np.zeros((0, 0), dtype=np.float32)
         self._claims_key: bytes | None = None
         self._claims: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._claimants: frozenset[int] = frozenset()
+        self._kept: dict[int, int] = {}
         self._claims_round = -1
         self._fields: dict[int, np.ndarray] = {}
         self._all_pairs: tuple[np.ndarray, np.ndarray] | None = None
@@ -435,7 +436,7 @@ class LocalObserver:
         self._needy_key = None
         self._needy_plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
         self._claims_key = None
-        self._claimants = frozenset()
+        self._kept = {}
         self._fields = {}
         self._all_pairs = None
         self._no_claim = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
@@ -482,50 +483,62 @@ class LocalObserver:
             field = self._fields[cell] = move_distance_field(walls, np.array([cell])).astype(np.float32).ravel()
         return field
 
-    def _claims_of(self, robot: int, unattended_flat: np.ndarray,
-                   follows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _claims_of(self, robot: int, unattended_flat: np.ndarray, follows: np.ndarray,
+                   unattended_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The flat cells of the unattended humans ``robot`` claims, and its padded ``claim_distance`` plane.
 
-        Cached per scene (free robots, robot cells, unattended cells), so the
-        robots of one turn share the deal and each claimant's plane is built
-        once. See ``claim_distance`` in the module docstring.
+        Cached per scene (free robots, robot cells, unattended cells, kept
+        claims), so the robots of one turn share the deal and each claimant's
+        plane is built once. See ``claim_distance`` in the module docstring.
 
         Args:
             robot: The observer.
             unattended_flat: Flat cells of the unattended humans, one entry per human.
             follows: The robot each human inside follows (-1: none).
+            unattended_ids: The unattended humans' indices, in the order of ``unattended_flat``.
         """
         engine = self.engine
         grid_map = self._map
         free_mask = np.array(engine.robot_inside, dtype=bool)
         free_mask[follows[follows >= 0]] = False
+        keeper = np.full(len(unattended_flat), -1, dtype=np.int64)  # claim_memory: the robot keeping each human
         if self.claim_memory:
             if engine.round < self._claims_round:  # a new episode
-                self._claimants = frozenset()
+                self._kept = {}
             self._claims_round = engine.round
-            for k in self._claimants:
-                free_mask[k] = bool(engine.robot_inside[k])
+            for j, human in enumerate(unattended_ids.tolist()):
+                k = self._kept.get(human, -1)
+                if k >= 0 and engine.robot_inside[k] and not free_mask[k]:
+                    keeper[j] = k
         free = np.flatnonzero(free_mask)
         robot_rows, robot_cols = cells_of_points(engine.robot_xy[free], grid_map.cell_size_m, grid_map.shape)
         robot_flat = robot_rows * grid_map.shape[1] + robot_cols
-        key = np.concatenate([[len(free)], free, robot_flat, unattended_flat]).astype(np.int64).tobytes()
+        key = np.concatenate([[len(free)], free, robot_flat, unattended_flat, keeper]).astype(np.int64).tobytes()
         if key != self._claims_key:
             self._claims_key, self._claims = key, {}
-            if len(free) and len(unattended_flat):
-                fields = np.stack([self._moves_from(int(c)) for c in unattended_flat])  # (humans, cells)
+            owner = keeper.copy()
+            pool = keeper < 0
+            if len(free) and pool.any():
+                fields = np.stack([self._moves_from(int(c)) for c in unattended_flat[pool]])  # (humans, cells)
                 to_robots = fields[:, robot_flat]                                      # (humans, free robots)
                 nearest = np.argmin(to_robots, axis=1)  # the first of equals: the lowest index
                 reachable = np.isfinite(to_robots[np.arange(len(nearest)), nearest])
-                rows, cols = grid_map.shape
-                h = self.half
-                for k in np.unique(nearest[reachable]):
-                    mine = reachable & (nearest == k)
-                    plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
-                    moves = fields[mine].min(axis=0).reshape(rows, cols)
-                    plane[h:h + rows, h:h + cols] = np.minimum(moves / (2.0 * self._scale), 1.0)
-                    self._claims[int(free[k])] = (unattended_flat[mine], plane)
-            self._claimants = frozenset(self._claims)
+                owner[np.flatnonzero(pool)] = np.where(reachable, free[nearest], -1)
+            for k in np.unique(owner[owner >= 0]).tolist():
+                mine = owner == k
+                self._claims[k] = (unattended_flat[mine], self._claim_plane(unattended_flat[mine]))
+            if self.claim_memory:
+                self._kept = {int(h): int(k) for h, k in zip(unattended_ids.tolist(), owner.tolist()) if k >= 0}
         return self._claims.get(robot, (np.zeros(0, dtype=np.int64), self._no_claim))
+
+    def _claim_plane(self, cells: np.ndarray) -> np.ndarray:
+        """The padded ``claim_distance`` plane of a claimant of the humans on the flat ``cells``."""
+        rows, cols = self._map.shape
+        h = self.half
+        plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
+        moves = np.stack([self._moves_from(int(c)) for c in cells]).min(axis=0).reshape(rows, cols)
+        plane[h:h + rows, h:h + cols] = np.minimum(moves / (2.0 * self._scale), 1.0)
+        return plane
 
     def _mark(self, plane: np.ndarray, xy: np.ndarray, r0: int, c0: int, inv_cell: float) -> None:
         """Set ``plane`` to 1 on the window cells holding the points ``xy``."""
@@ -596,8 +609,9 @@ class LocalObserver:
         n_humans = engine.config.n_humans
         if self.claim:
             unattended = needy & (follows < 0)
+            ids = np.flatnonzero(np.asarray(engine.human_inside, dtype=bool))[unattended]
             claimed, plane = self._claims_of(robot, rows[unattended] * grid_map.shape[1] + cols[unattended],
-                                             follows)
+                                             follows, ids)
             planes[-1] = plane[r0:r0 + w, c0:c0 + w]
             g[-1] = len(claimed) / n_humans if n_humans else 0.0
         if n_humans:
