@@ -176,6 +176,20 @@ def _one_torch_thread() -> None:
         torch.set_num_threads(1)
 
 
+CARD_ONLY_FIELDS = ("claim_memory",)
+"""Observation settings a ``local`` vector's length does not tell; a policy's card (``recipe.scenario``) does."""
+
+
+def _card_settings(spec: str) -> dict[str, Any]:
+    """The :data:`CARD_ONLY_FIELDS` that are on in the card beside a policy file (``NAME.json``), if it has one."""
+    card = Path(spec).with_suffix(".json")
+    try:
+        scenario = json.loads(card.read_text(encoding="utf-8"))["recipe"]["scenario"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    return {key: True for key in CARD_ONLY_FIELDS if isinstance(scenario, dict) and scenario.get(key) is True}
+
+
 def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
                          args: argparse.Namespace) -> tuple[Any, ScenarioConfig]:
     """Load a policy, give the scenario the observation kind the policy was trained on, and check.
@@ -183,7 +197,8 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
     Unless ``--set observation=...`` names a kind, a learned policy whose
     observations are ``local`` vectors of the scenario's window runs with
     ``observation = "local"`` (and ``compass``, ``exit_view`` and ``claim`` as
-    the vector's length says), and one trained on the ``paper_ego`` grid
+    the vector's length says, ``claim_memory`` as the policy's card says
+    unless ``--set`` names it), and one trained on the ``paper_ego`` grid
     (values up to :data:`~evac2d.envs.observations.EGO`) with
     ``"paper_ego"``; every other policy runs with the scenario as given.
     """
@@ -197,6 +212,9 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
         layout = local_layout(space.shape[0]) if len(space.shape) == 1 else None
         if layout is not None and layout.window == config.window:
             chosen = {"observation": "local", **layout._asdict()}
+            if layout.claim:
+                named_keys = {item.partition("=")[0].strip() for item in (getattr(args, "set", None) or [])}
+                chosen.update((k, v) for k, v in _card_settings(spec).items() if k not in named_keys)
         elif len(space.shape) == 2 and float(space.high.max()) == EGO:
             chosen = {"observation": "paper_ego"}
     if any(getattr(config, key) != value for key, value in chosen.items()):

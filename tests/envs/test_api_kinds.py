@@ -61,7 +61,9 @@ EVACUATE_CASES = [("grid", "local", {}), ("physics", "local", {}), ("grid", "pap
                   ("physics", "local", {"compass": True}),
                   ("grid", "local", {"exit_view": True}), ("physics", "local", {"exit_view": True, "compass": True}),
                   ("grid", "local", {"exit_view": True, "claim": True}),
-                  ("physics", "local", {"map": "generated", "map_seeds": [0, 50], "claim": True})]
+                  ("physics", "local", {"map": "generated", "map_seeds": [0, 50], "claim": True}),
+                  ("grid", "local", {"exit_view": True, "claim": True, "claim_memory": True}),
+                  ("physics", "local", {"claim": True, "claim_memory": True})]
 
 
 @pytest.mark.parametrize(("mode", "observation", "extra"), EVACUATE_CASES)

@@ -46,10 +46,11 @@ ROOM = [
 
 def grid_engine(rows: list[str], robot_cells, human_cells, window: int = 5, max_cycles: int = 100,
                 random_move_prob: float = 0.25, vision: float = 7.0, compass: bool = False,
-                exit_view: bool = False, claim: bool = False) -> GridEngine:
+                exit_view: bool = False, claim: bool = False, claim_memory: bool = False) -> GridEngine:
     config = ScenarioConfig(n_robots=len(robot_cells), n_humans=len(human_cells), window=window,
                             max_cycles=max_cycles, observation="local", random_move_prob=random_move_prob,
-                            vision=vision, compass=compass, exit_view=exit_view, claim=claim)
+                            vision=vision, compass=compass, exit_view=exit_view, claim=claim,
+                            claim_memory=claim_memory)
     engine = GridEngine(config, grid_map=make_map(rows))
     engine.reset(np.random.default_rng(0), robot_cells=robot_cells, human_cells=human_cells)
     return engine
@@ -246,6 +247,47 @@ def test_claim_plane_deals_each_unattended_human_to_the_nearest_free_robot():
     plain.step_round([STAY, STAY, STAY])
     plain_planes, plain_g = split_local(LocalObserver(plain)(0), 5)
     assert np.array_equal(planes[0][:len(LOCAL_CHANNELS)], plain_planes) and np.array_equal(g[0][:-1], plain_g)
+
+
+@pytest.mark.parametrize("memory", [False, True])
+def test_claim_memory_keeps_the_claim_of_a_robot_humans_join(memory):
+    # vision 1.5. Before the first round nobody follows anyone: robot 0 at (1, 1) is the nearest free robot to
+    # both humans, (2, 1) beside it and (1, 4) 3 moves away (robot 1 at (5, 2) is 4 from it). In that round
+    # (2, 1) starts to follow robot 0; (1, 4) sees nobody and stays unattended.
+    engine = grid_engine(ROOM, robot_cells=[(1, 1), (5, 2)], human_cells=[(2, 1), (1, 4)], vision=1.5,
+                         random_move_prob=0.0, claim=True, claim_memory=memory)
+    observer = LocalObserver(engine)
+    before = [split_local(observer(i), 5)[1][-1] for i in range(2)]
+    assert before == pytest.approx([2 / 2, 0.0])
+    engine.step_round([STAY, STAY])
+    assert engine.human_follows.tolist() == [0, -1]
+    planes, g = zip(*(split_local(observer(i), 5) for i in range(2)))
+    keeper, other = (0, 1) if memory else (1, 0)
+    assert [float(g[keeper][-1]), float(g[other][-1])] == pytest.approx([1 / 2, 0.0])
+    assert np.all(planes[other][CLAIM_P] == 1.0) and np.any(planes[keeper][CLAIM_P] < 1.0)
+    # without the memory the same scene is dealt anew to the free robot 1 (robot 0 leads (2, 1))
+    fresh = grid_engine(ROOM, robot_cells=[(1, 1), (5, 2)], human_cells=[(2, 1), (1, 4)], vision=1.5,
+                        random_move_prob=0.0, claim=True, claim_memory=memory)
+    fresh.step_round([STAY, STAY])
+    assert [float(split_local(LocalObserver(fresh)(i), 5)[1][-1]) for i in range(2)] == pytest.approx([0.0, 1 / 2])
+
+
+def test_claim_memory_starts_afresh_each_episode():
+    engine = grid_engine(ROOM, robot_cells=[(1, 1), (5, 2)], human_cells=[(2, 1), (1, 4)], vision=1.5,
+                         random_move_prob=0.0, claim=True, claim_memory=True)
+    observer = LocalObserver(engine)
+    observer(0)
+    engine.step_round([STAY, STAY])
+    engine.step_round([STAY, STAY])
+    observer(0)  # robot 0 keeps (1, 4)
+    engine.reset(np.random.default_rng(0), robot_cells=[(1, 1), (5, 2)], human_cells=[(2, 1), (1, 4)])
+    engine.step_round([STAY, STAY])  # the first observation of this episode: (2, 1) already follows robot 0
+    assert [float(split_local(observer(i), 5)[1][-1]) for i in range(2)] == pytest.approx([0.0, 1 / 2])
+
+
+def test_claim_memory_needs_the_claim():
+    with pytest.raises(ConfigError, match=r"'claim_memory'.*claim is false; valid: claim = true"):
+        ScenarioConfig(observation="local", claim_memory=True)
 
 
 def test_claim_needs_the_local_observation():

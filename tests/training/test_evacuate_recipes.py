@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evac2d.config import ScenarioConfig
+from evac2d.config import ScenarioConfig, resolve_scenario
 from evac2d.eval.evaluate import evaluate
 from evac2d.eval.metrics import aggregate
 from evac2d.maps import load_map
@@ -45,14 +45,18 @@ def test_shipped_recipe_shape(name: str) -> None:
 
 
 def _small_copy(name: str, folder: Path, total_steps: int = 2000, compass: bool | None = None,
-                exit_view: bool | None = None, claim: bool | None = None) -> Path:
+                exit_view: bool | None = None, claim: bool | None = None,
+                claim_memory: bool | None = None) -> Path:
     """The shipped recipe with few steps, a tiny pretrain on the scripted guide and small networks.
 
-    ``compass``, ``exit_view`` and ``claim`` (when given) set those fields of the ``local`` observation in
-    the recipe's ``[scenario]``.
+    ``compass``, ``exit_view``, ``claim`` and ``claim_memory`` (when given) set those fields of the ``local``
+    observation in the recipe's ``[scenario]``; ``claim = false`` also turns ``claim_memory`` off.
     """
     text = (POLICIES / f"{name}.toml").read_text(encoding="utf-8")
-    fields = {k: v for k, v in (("compass", compass), ("exit_view", exit_view), ("claim", claim)) if v is not None}
+    if claim is False and claim_memory is None:
+        claim_memory = False
+    fields = {k: v for k, v in (("compass", compass), ("exit_view", exit_view), ("claim", claim),
+                                ("claim_memory", claim_memory)) if v is not None}
     lines = []
     for line in text.splitlines():
         key = line.split("=")[0].strip()
@@ -161,6 +165,28 @@ def test_the_cli_reads_the_observation_fields_from_the_policy(tmp_path: Path, co
     assert ("--set compass=true" in other.stderr) is compass
     assert ("--set exit_view=true" in other.stderr) is exit_view
     assert ("--set claim=true" in other.stderr) is claim
+
+
+@pytest.mark.parametrize("memory", [False, True])
+def test_the_cli_reads_claim_memory_from_the_policy_card(tmp_path: Path, memory: bool) -> None:
+    import argparse
+
+    from evac2d.cli import _policy_and_scenario
+
+    run_training(_small_copy("evacuate_grid", tmp_path, total_steps=600, claim=True, claim_memory=memory),
+                 progress_bar=False)
+    policy = str(tmp_path / "evacuate_grid.zip")
+    base = ScenarioConfig.from_dict({"objective": "evacuate"}, base=resolve_scenario("layout_2"))
+    _, config = _policy_and_scenario(policy, base, ["grid"], argparse.Namespace(set=None))
+    assert (config.observation, config.claim, config.claim_memory) == ("local", True, memory)
+    # named on the command line, the setting wins over the card
+    named = ScenarioConfig.from_dict({"objective": "evacuate"}, base=resolve_scenario("layout_2"))
+    _, config = _policy_and_scenario(policy, named, ["grid"], argparse.Namespace(set=["claim_memory=false"]))
+    assert config.claim_memory is False
+    # without its card the policy runs without the memory
+    (tmp_path / "evacuate_grid.json").unlink()
+    _, config = _policy_and_scenario(policy, base, ["grid"], argparse.Namespace(set=None))
+    assert (config.claim, config.claim_memory) == (True, False)
 
 
 def test_held_out_map_is_of_an_untrained_size() -> None:
