@@ -403,7 +403,7 @@ class LocalObserver:
         self.compass = bool(engine.config.compass)
         self.exit_view = bool(engine.config.exit_view)
         self.claim = bool(engine.config.claim)
-        self.claim_memory = bool(getattr(engine.config, "claim_memory", False))
+        self.claim_memory = bool(engine.config.claim_memory)
         self.size = local_size(self.window, self.compass, self.exit_view, self.claim)
         self._n_planes = local_planes_size(self.window, self.exit_view, self.claim)
         self._n_channels = len(local_channels(self.exit_view, self.claim))
