@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from evac2d.actions import STAY
+from evac2d.cli import _card_settings
 from evac2d.config import ScenarioConfig, resolve_scenario
 from evac2d.envs.observations import local_layout
 from evac2d.errors import InputError
@@ -87,13 +88,19 @@ class Compared:
         return action
 
 
-def scenario_for(policy: Policy, scenario: str) -> ScenarioConfig:
-    """``scenario`` with objective ``evacuate`` and the ``local`` settings the policy's vector length says."""
+def scenario_for(policy: Policy, scenario: str, spec: str | None = None) -> ScenarioConfig:
+    """``scenario`` with objective ``evacuate`` and the ``local`` settings the policy's vector length says.
+
+    With ``spec`` (the policy's path) also the settings its card records (``claim_memory``), as ``evaluate`` does.
+    """
     config = dataclasses.replace(resolve_scenario(scenario), objective="evacuate", max_cycles=1000)
     space = getattr(getattr(policy, "model", None), "observation_space", None)
     layout = local_layout(space.shape[0]) if space is not None and len(space.shape) == 1 else None
     if layout is not None:
-        config = ScenarioConfig.from_dict({"observation": "local", **layout._asdict()}, base=config)
+        chosen = {"observation": "local", **layout._asdict()}
+        if layout.claim and spec is not None:
+            chosen.update(_card_settings(spec))
+        config = ScenarioConfig.from_dict(chosen, base=config)
     return config
 
 
@@ -101,7 +108,7 @@ def measure(policy_spec: str, scenario: str, mode: str, episodes: int, seed: int
             overrides: dict[str, Any] | None = None) -> Agreement:
     """Play the learned policy and count its agreement with the shepherd (see the module docstring)."""
     learned = load_policy(policy_spec)
-    config = scenario_for(learned, scenario)
+    config = scenario_for(learned, scenario, policy_spec)
     if overrides:
         config = ScenarioConfig.from_dict(overrides, base=config)
     report = Agreement()
