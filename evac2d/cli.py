@@ -176,7 +176,7 @@ def _one_torch_thread() -> None:
         torch.set_num_threads(1)
 
 
-CARD_ONLY_FIELDS = ("claim_memory",)
+CARD_ONLY_FIELDS = ("claim_memory", "shepherd_claims")
 """Observation settings a ``local`` vector's length does not tell; a policy's card (``recipe.scenario``) does."""
 
 

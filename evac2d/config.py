@@ -223,7 +223,7 @@ GENERATED_MAP = "generated"
 RULE_SETS = ("paper",)
 
 
-LOCAL_ONLY_FIELDS = ("compass", "exit_view", "claim", "claim_memory")
+LOCAL_ONLY_FIELDS = ("compass", "exit_view", "claim", "claim_memory", "shepherd_claims")
 """The true-or-false scenario fields that add to the ``local`` observation (and need it)."""
 
 
@@ -268,6 +268,10 @@ class ScenarioConfig:
         claim_memory: With ``claim``, a robot that humans now follow keeps the humans it claimed
             at the last deal while they are unattended, as the shepherd's fetching robot keeps
             its claim when humans join it on the way (``local`` only).
+        shepherd_claims: With ``claim``, the claim plane shows the human the scripted shepherd's
+            planner sends the observer to (at most one; :class:`evac2d.eval.guides.ShepherdGuide`,
+            its claims with their depth, stickiness and memory) instead of the deal to the
+            nearest free robot (``local`` only; not with ``claim_memory``).
         map_seeds: ``[first, last)`` generator seeds of ``map = "generated"``;
             each episode draws one seed from the range.
         time_limit_s: Physics mode: truncate after this much simulated time
@@ -299,6 +303,7 @@ class ScenarioConfig:
     exit_view: bool = False
     claim: bool = False
     claim_memory: bool = False
+    shepherd_claims: bool = False
     map_seeds: tuple[int, int] = (0, 1000)
     time_limit_s: float = 0.0
     generator: GeneratorParams = field(default_factory=GeneratorParams)
@@ -346,6 +351,12 @@ class ScenarioConfig:
         if self.claim_memory and not self.claim:
             raise ConfigError("invalid value for 'claim_memory': true, but it keeps the claims of the claim plane "
                               "and claim is false; valid: claim = true, or claim_memory = false")
+        if self.shepherd_claims and not self.claim:
+            raise ConfigError("invalid value for 'shepherd_claims': true, but it chooses the claims of the claim "
+                              "plane and claim is false; valid: claim = true, or shepherd_claims = false")
+        if self.shepherd_claims and self.claim_memory:
+            raise ConfigError("invalid value for 'shepherd_claims': true, but claim_memory is true too and the "
+                              "shepherd keeps its own claims; valid: one of them")
         seeds = self.map_seeds
         if isinstance(seeds, (list, tuple, np.ndarray)):
             object.__setattr__(self, "map_seeds", seeds := tuple(_plain_number(v) for v in seeds))

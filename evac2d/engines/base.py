@@ -61,6 +61,10 @@ class EpisodeClock:
         max_cycles: Truncation in robot turns.
         round_time_s: Simulated seconds per round.
         time_limit_s: Truncation in simulated seconds (0: none).
+
+    Attributes:
+        episode: Resets so far (1 after the first): tells an observer that keeps state over an episode
+            that a new one began, also after a reset that played no turn.
     """
 
     def __init__(self, n_robots: int, max_cycles: int, round_time_s: float, time_limit_s: float = 0.0) -> None:
@@ -68,10 +72,12 @@ class EpisodeClock:
         self.max_cycles = max_cycles
         self.round_time_s = round_time_s
         self.time_limit_s = time_limit_s
+        self.episode = 0
         self.reset()
 
     def reset(self) -> None:
-        """Back to turn 0, round 0, time 0."""
+        """Back to turn 0, round 0, time 0; count the episode."""
+        self.episode += 1
         self.turn = 0
         self.round = 0
         self.time_s = 0.0

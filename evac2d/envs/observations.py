@@ -82,7 +82,16 @@ the ninth with the exit view):
   episode while they are unattended (the others are dealt as before), as the
   shepherd's fetching robot goes on to the human it was fetching when others
   join it on the way; the observation then depends on the episode so far, not
-  only on the current state.
+  only on the current state. With ``shepherd_claims = true`` instead the
+  plane shows the one human the scripted shepherd's planner
+  (:meth:`evac2d.eval.guides.ShepherdGuide.plan`, run by the observer on the
+  episode as it goes, whatever the robots do) sends the observer to: one
+  claim per robot and one robot per human, nearest pairs first with the deep
+  humans first, kept from round to round, a robot with followers claiming
+  only humans on its way. The deal above gives a robot every unattended human
+  it is nearest to and the others none, while the shepherd sends the others
+  to fetch them; the planner is the only part of this observation that is not
+  a plain reading of the state.
 
 Then the :data:`LOCAL_GLOBALS`: the fraction of humans still inside, the
 share of the episode's budget used (:attr:`EpisodeClock.fraction_used
@@ -328,6 +337,8 @@ _LAYER_CACHE: dict[tuple[bytes, tuple[int, int], tuple, int], np.ndarray] = {}
 _LAYER_CACHE_SIZE = 64
 _FIELD_CACHE_SIZE = 2048
 """Walking-distance fields from single cells one observer keeps (the claim plane's), at most."""
+_CLAIM_PLANE_CACHE_SIZE = 256
+"""Most ``shepherd_claims`` planes one observer keeps (one per claimed human's cell)."""
 _ALL_PAIRS_MAX = 1200
 """Floor cells up to which the claim plane's distances come from one all-pairs table (1200 of 40 x 30: 6 MB)."""
 
@@ -404,6 +415,11 @@ class LocalObserver:
         self.exit_view = bool(engine.config.exit_view)
         self.claim = bool(engine.config.claim)
         self.claim_memory = bool(engine.config.claim_memory)
+        self._planner: Any = None
+        if engine.config.shepherd_claims:
+            from evac2d.eval.guides import ShepherdGuide  # the scripted planner, not the envs' own rule
+
+            self._planner = ShepherdGuide()
         self.size = local_size(self.window, self.compass, self.exit_view, self.claim)
         self._n_planes = local_planes_size(self.window, self.exit_view, self.claim)
         self._n_channels = len(local_channels(self.exit_view, self.claim))
@@ -418,7 +434,8 @@ class LocalObserver:
         self._claims_key: bytes | None = None
         self._claims: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._kept: dict[int, int] = {}
-        self._claims_round = -1
+        self._cell_claim_planes: dict[int, np.ndarray] = {}
+        self._claims_episode = -1
         self._fields: dict[int, np.ndarray] = {}
         self._all_pairs: tuple[np.ndarray, np.ndarray] | None = None
         self._no_claim = np.ones((0, 0), dtype=np.float32)
@@ -437,6 +454,7 @@ class LocalObserver:
         self._needy_plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
         self._claims_key = None
         self._kept = {}
+        self._cell_claim_planes = {}
         self._fields = {}
         self._all_pairs = None
         self._no_claim = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
@@ -503,9 +521,9 @@ class LocalObserver:
         free_mask[follows[follows >= 0]] = False
         keeper = np.full(len(unattended_flat), -1, dtype=np.int64)  # claim_memory: the robot keeping each human
         if self.claim_memory:
-            if engine.round < self._claims_round:  # a new episode
+            if engine.clock.episode != self._claims_episode:  # a new episode (also one that played no round yet)
                 self._kept = {}
-            self._claims_round = engine.round
+            self._claims_episode = engine.clock.episode
             for j, human in enumerate(unattended_ids.tolist()):
                 k = self._kept.get(human, -1)
                 if k >= 0 and engine.robot_inside[k] and not free_mask[k]:
@@ -530,6 +548,27 @@ class LocalObserver:
             if self.claim_memory:
                 self._kept = {int(h): int(k) for h, k in zip(unattended_ids.tolist(), owner.tolist()) if k >= 0}
         return self._claims.get(robot, (np.zeros(0, dtype=np.int64), self._no_claim))
+
+    def _shepherd_claim(self, robot: int) -> tuple[np.ndarray, np.ndarray]:
+        """``shepherd_claims``: the flat cell of the human the shepherd's plan sends ``robot`` to, and its plane.
+
+        The planner plans once per round (at the first robot observed) and keeps
+        its state over the episode, as the shepherd driving the robots would,
+        whatever the robots actually do.
+        """
+        engine = self.engine
+        self._planner.plan(engine)
+        human = self._planner.claims.get(robot)
+        if human is None or not engine.robot_inside[robot]:
+            return np.zeros(0, dtype=np.int64), self._no_claim
+        rows, cols = cells_of_points(engine.human_xy[human:human + 1], self._map.cell_size_m, self._map.shape)
+        cells = (rows * self._map.shape[1] + cols).astype(np.int64)
+        plane = self._cell_claim_planes.get(int(cells[0]))
+        if plane is None:
+            if len(self._cell_claim_planes) >= _CLAIM_PLANE_CACHE_SIZE:
+                self._cell_claim_planes.clear()
+            plane = self._cell_claim_planes[int(cells[0])] = self._claim_plane(cells)
+        return cells, plane
 
     def _claim_plane(self, cells: np.ndarray) -> np.ndarray:
         """The padded ``claim_distance`` plane of a claimant of the humans on the flat ``cells``."""
@@ -607,7 +646,11 @@ class LocalObserver:
         if self.exit_view:
             planes[7] = self._view_plane[r0:r0 + w, c0:c0 + w]
         n_humans = engine.config.n_humans
-        if self.claim:
+        if self._planner is not None:
+            claimed, plane = self._shepherd_claim(robot)
+            planes[-1] = plane[r0:r0 + w, c0:c0 + w]
+            g[-1] = len(claimed) / n_humans if n_humans else 0.0
+        elif self.claim:
             unattended = needy & (follows < 0)
             ids = np.flatnonzero(np.asarray(engine.human_inside, dtype=bool))[unattended]
             claimed, plane = self._claims_of(robot, rows[unattended] * grid_map.shape[1] + cols[unattended],

@@ -233,6 +233,7 @@ class ShepherdGuide:
         self._nearest_out: dict[int, float] = {}
         self._planned_round = -1
         self._codes: list[int] = []
+        self._episode = -1
 
     def guide_map(self, grid_map: GridMap) -> GuideMap:
         """The (cached) tables of a map layout, keyed by its walls and exits."""
@@ -244,16 +245,28 @@ class ShepherdGuide:
             world = self._maps[key] = GuideMap(grid_map)
         return world
 
-    def act(self, observation: np.ndarray, robot: int, engine: Any) -> int:
+    def plan(self, engine: Any) -> GuideMap:
+        """Claims and tasks of this round (:attr:`claims`, :attr:`tasks`), planned at its first call.
+
+        A new episode of ``engine`` (its clock counts them) starts afresh, also without :meth:`reset`.
+
+        Returns:
+            The map's tables.
+        """
         world = self.guide_map(engine.grid_map)
-        if engine.round < self._planned_round:
-            self.reset()  # a new episode without reset()
+        if engine.clock.episode != self._episode or engine.round < self._planned_round:
+            self.reset()
+            self._episode = engine.clock.episode
         if engine.round != self._planned_round or self.scene is None:
             self.scene = read_scene(engine, world)
             self._plan(engine, world, self.scene)
             self._planned_round = engine.round
             if engine.mode != "grid":
                 self._codes = engine.code_grid().ravel().tolist()
+        return world
+
+    def act(self, observation: np.ndarray, robot: int, engine: Any) -> int:
+        world = self.plan(engine)
         task = self.tasks.get(robot)
         if task is None:
             return STAY

@@ -63,7 +63,10 @@ EVACUATE_CASES = [("grid", "local", {}), ("physics", "local", {}), ("grid", "pap
                   ("grid", "local", {"exit_view": True, "claim": True}),
                   ("physics", "local", {"map": "generated", "map_seeds": [0, 50], "claim": True}),
                   ("grid", "local", {"exit_view": True, "claim": True, "claim_memory": True}),
-                  ("physics", "local", {"claim": True, "claim_memory": True})]
+                  ("physics", "local", {"claim": True, "claim_memory": True}),
+                  ("grid", "local", {"exit_view": True, "claim": True, "shepherd_claims": True}),
+                  ("physics", "local", {"map": "generated", "map_seeds": [0, 50], "claim": True,
+                                        "shepherd_claims": True})]
 
 
 @pytest.mark.parametrize(("mode", "observation", "extra"), EVACUATE_CASES)

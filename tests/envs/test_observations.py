@@ -26,6 +26,7 @@ from evac2d.envs.observations import (
     split_local,
 )
 from evac2d.envs.pettingzoo import physics_parallel_env
+from evac2d.eval.guides import ShepherdGuide
 from tests.conftest import make_map
 
 WALL_P, EXIT_P, HUMAN_P, ROBOT_P, DIST_P, NEEDY_P, FOLLOWER_P, VIEW_P = range(8)
@@ -46,11 +47,12 @@ ROOM = [
 
 def grid_engine(rows: list[str], robot_cells, human_cells, window: int = 5, max_cycles: int = 100,
                 random_move_prob: float = 0.25, vision: float = 7.0, compass: bool = False,
-                exit_view: bool = False, claim: bool = False, claim_memory: bool = False) -> GridEngine:
+                exit_view: bool = False, claim: bool = False, claim_memory: bool = False,
+                shepherd_claims: bool = False) -> GridEngine:
     config = ScenarioConfig(n_robots=len(robot_cells), n_humans=len(human_cells), window=window,
                             max_cycles=max_cycles, observation="local", random_move_prob=random_move_prob,
                             vision=vision, compass=compass, exit_view=exit_view, claim=claim,
-                            claim_memory=claim_memory)
+                            claim_memory=claim_memory, shepherd_claims=shepherd_claims)
     engine = GridEngine(config, grid_map=make_map(rows))
     engine.reset(np.random.default_rng(0), robot_cells=robot_cells, human_cells=human_cells)
     return engine
@@ -283,6 +285,51 @@ def test_claim_memory_starts_afresh_each_episode():
     engine.reset(np.random.default_rng(0), robot_cells=[(1, 1), (5, 2)], human_cells=[(2, 1), (1, 4)])
     engine.step_round([STAY, STAY])  # the first observation of this episode: (2, 1) already follows robot 0
     assert [float(split_local(observer(i), 5)[1][-1]) for i in range(2)] == pytest.approx([0.0, 1 / 2])
+
+
+def test_shepherd_claims_show_the_human_the_shepherd_sends_each_robot_to():
+    # vision 1.5, nobody follows anyone. Humans at (1, 4) and (1, 5) are 3 and 4 moves from robot 0 at (1, 1)
+    # and 4 and 4 from robot 1 at (5, 2): the deal to the nearest free robot gives robot 0 both and robot 1
+    # none; the shepherd claims one human per robot, nearest pairs first: (1, 4) for robot 0, (1, 5) for robot 1.
+    cells = dict(robot_cells=[(1, 1), (5, 2)], human_cells=[(1, 4), (1, 5)], vision=1.5, random_move_prob=0.0)
+    dealt = LocalObserver(grid_engine(ROOM, claim=True, **cells))
+    assert [float(split_local(dealt(i), 5)[1][-1]) for i in range(2)] == pytest.approx([1.0, 0.0])
+    engine = grid_engine(ROOM, claim=True, shepherd_claims=True, **cells)
+    observer = LocalObserver(engine)
+    planes, g = zip(*(split_local(observer(i), 5) for i in range(2)))
+    assert [float(x[-1]) for x in g] == pytest.approx([1 / 2, 1 / 2])  # one claimed human of two each
+    scale = 2.0 * 5
+    assert planes[0][CLAIM_P][2, 2] == pytest.approx(3 / scale) and planes[0][CLAIM_P][1, 3] == pytest.approx(2 / scale)
+    assert planes[1][CLAIM_P][2, 2] == pytest.approx(4 / scale) and planes[1][CLAIM_P][1, 3] == pytest.approx(3 / scale)
+    # the other planes are those of the deal
+    assert np.array_equal(planes[0][:CLAIM_P], split_local(dealt(0), 5)[0][:CLAIM_P])
+    # the plane follows the plan of a shepherd that saw the same episode, round by round
+    shepherd = ShepherdGuide()
+    for _ in range(4):
+        shepherd.plan(engine)
+        for robot in range(2):
+            assert (split_local(observer(robot), 5)[1][-1] > 0) == (robot in shepherd.claims)
+        engine.step_round([STAY, STAY])
+    # a new episode starts afresh (no claim kept from the last one): as a new observer of the same state sees it
+    swapped = dict(cells, robot_cells=[(5, 2), (1, 1)])
+    engine.reset(np.random.default_rng(0), robot_cells=swapped["robot_cells"], human_cells=swapped["human_cells"])
+    new = LocalObserver(grid_engine(ROOM, claim=True, shepherd_claims=True, **swapped))
+    for robot in range(2):
+        assert np.array_equal(observer(robot), new(robot))
+    # also after a reset that played no round (the round counter does not go back)
+    engine.reset(np.random.default_rng(0), robot_cells=cells["robot_cells"], human_cells=cells["human_cells"])
+    new = LocalObserver(grid_engine(ROOM, claim=True, shepherd_claims=True, **cells))
+    for robot in range(2):
+        assert np.array_equal(observer(robot), new(robot))
+
+
+def test_shepherd_claims_need_the_claim_and_exclude_the_memory():
+    with pytest.raises(ConfigError, match=r"'shepherd_claims'.*claim is false; valid: claim = true"):
+        ScenarioConfig(observation="local", shepherd_claims=True)
+    with pytest.raises(ConfigError, match=r"'shepherd_claims'.*claim_memory is true too.*valid: one of them"):
+        ScenarioConfig(observation="local", claim=True, claim_memory=True, shepherd_claims=True)
+    with pytest.raises(ConfigError, match=r"'shepherd_claims'.*observation is 'paper'"):
+        ScenarioConfig(shepherd_claims=True)
 
 
 def test_claim_memory_needs_the_claim():
