@@ -46,17 +46,20 @@ def test_shipped_recipe_shape(name: str) -> None:
 
 def _small_copy(name: str, folder: Path, total_steps: int = 2000, compass: bool | None = None,
                 exit_view: bool | None = None, claim: bool | None = None,
-                claim_memory: bool | None = None) -> Path:
+                claim_memory: bool | None = None, shepherd_claims: bool | None = None) -> Path:
     """The shipped recipe with few steps, a tiny pretrain on the scripted guide and small networks.
 
-    ``compass``, ``exit_view``, ``claim`` and ``claim_memory`` (when given) set those fields of the ``local``
-    observation in the recipe's ``[scenario]``; ``claim = false`` also turns ``claim_memory`` off.
+    ``compass``, ``exit_view``, ``claim``, ``claim_memory`` and ``shepherd_claims`` (when given) set those
+    fields of the ``local`` observation in the recipe's ``[scenario]``; ``claim = false`` also turns
+    ``claim_memory`` and ``shepherd_claims`` off.
     """
     text = (POLICIES / f"{name}.toml").read_text(encoding="utf-8")
-    if claim is False and claim_memory is None:
-        claim_memory = False
+    if claim is False:
+        claim_memory = False if claim_memory is None else claim_memory
+        shepherd_claims = False if shepherd_claims is None else shepherd_claims
     fields = {k: v for k, v in (("compass", compass), ("exit_view", exit_view), ("claim", claim),
-                                ("claim_memory", claim_memory)) if v is not None}
+                                ("claim_memory", claim_memory), ("shepherd_claims", shepherd_claims))
+              if v is not None}
     lines = []
     for line in text.splitlines():
         key = line.split("=")[0].strip()
@@ -167,26 +170,28 @@ def test_the_cli_reads_the_observation_fields_from_the_policy(tmp_path: Path, co
     assert ("--set claim=true" in other.stderr) is claim
 
 
-@pytest.mark.parametrize("memory", [False, True])
-def test_the_cli_reads_claim_memory_from_the_policy_card(tmp_path: Path, memory: bool) -> None:
+@pytest.mark.parametrize("setting", [None, "claim_memory", "shepherd_claims"])
+def test_the_cli_reads_the_claim_rule_from_the_policy_card(tmp_path: Path, setting: str | None) -> None:
     import argparse
 
-    from evac2d.cli import _policy_and_scenario
+    from evac2d.cli import CARD_ONLY_FIELDS, _policy_and_scenario
 
-    run_training(_small_copy("evacuate_grid", tmp_path, total_steps=600, claim=True, claim_memory=memory),
-                 progress_bar=False)
+    assert setting is None or setting in CARD_ONLY_FIELDS
+    chosen = {key: key == setting for key in CARD_ONLY_FIELDS}
+    run_training(_small_copy("evacuate_grid", tmp_path, total_steps=600, claim=True, **chosen), progress_bar=False)
     policy = str(tmp_path / "evacuate_grid.zip")
     base = ScenarioConfig.from_dict({"objective": "evacuate"}, base=resolve_scenario("layout_2"))
     _, config = _policy_and_scenario(policy, base, ["grid"], argparse.Namespace(set=None))
-    assert (config.observation, config.claim, config.claim_memory) == ("local", True, memory)
-    # named on the command line, the setting wins over the card
-    named = ScenarioConfig.from_dict({"objective": "evacuate"}, base=resolve_scenario("layout_2"))
-    _, config = _policy_and_scenario(policy, named, ["grid"], argparse.Namespace(set=["claim_memory=false"]))
-    assert config.claim_memory is False
-    # without its card the policy runs without the memory
+    assert (config.observation, config.claim) == ("local", True)
+    assert {key: getattr(config, key) for key in CARD_ONLY_FIELDS} == chosen
+    if setting is not None:  # named on the command line, the setting wins over the card
+        named = ScenarioConfig.from_dict({"objective": "evacuate"}, base=resolve_scenario("layout_2"))
+        _, config = _policy_and_scenario(policy, named, ["grid"], argparse.Namespace(set=[f"{setting}=false"]))
+        assert getattr(config, setting) is False
+    # without its card the policy runs with the plain deal
     (tmp_path / "evacuate_grid.json").unlink()
     _, config = _policy_and_scenario(policy, base, ["grid"], argparse.Namespace(set=None))
-    assert (config.claim, config.claim_memory) == (True, False)
+    assert config.claim and not any(getattr(config, key) for key in CARD_ONLY_FIELDS)
 
 
 def test_held_out_map_is_of_an_untrained_size() -> None:
