@@ -372,12 +372,17 @@ DEMO_METRICS = ("steps", "rounds", "evacuated_pct", "exited_paper_pct", "evac_ro
 """The rows of the demo's side-by-side table."""
 
 
+GRID_GUIDE = "evacuate_grid_tuned"
+"""The shipped grid guide the demo runs: ``policies/evacuate_grid.toml`` (cloning, then PPO), then
+``policies/evacuate_grid_tuned.toml`` (more PPO from those weights)."""
+
+
 def demo_policies() -> list[tuple[str, str, dict[str, str]]]:
     """``(column title, policy spec, scenario changes)`` of the demo: the paper's DQN, then the evacuation guides."""
     from evac2d.shipped import shipped_policy_path
 
     columns = [("paper DQN, paper objective", default_policy(), {"objective": "paper"})]
-    trained = shipped_policy_path("evacuate_grid")
+    trained = shipped_policy_path(GRID_GUIDE)
     if trained is not None:
         columns.append(("trained guide, evacuate", str(trained), {"objective": "evacuate", "observation": "local"}))
     columns.append(("shepherd, evacuate", "shepherd", {"objective": "evacuate"}))

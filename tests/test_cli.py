@@ -118,4 +118,4 @@ def test_the_demo_puts_the_paper_dqn_beside_the_evacuation_guides(capsys, tmp_pa
     assert row.split()[-2] == "100.00"  # the shepherd gets everybody out of the baseline room in both episodes
     assert video.is_file() and " in grid beside " in out and " in physics (" in out
     if "trained guide, evacuate" in out:  # the shipped evacuation guides are the ones filmed, each in its mode
-        assert "evacuate_grid in grid beside evacuate_physics in physics" in out
+        assert "evacuate_grid_tuned in grid beside evacuate_physics in physics" in out

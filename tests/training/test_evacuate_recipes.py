@@ -199,7 +199,8 @@ def test_held_out_map_is_of_an_untrained_size() -> None:
     assert grid_map.shape == (14, 48)
 
 
-@pytest.mark.parametrize("name,mode", [("evacuate_grid", "grid"), ("evacuate_physics", "physics")])
+@pytest.mark.parametrize("name,mode", [("evacuate_grid", "grid"), ("evacuate_grid_tuned", "grid"),
+                                       ("evacuate_physics", "physics")])
 def test_shipped_policy_acts_on_a_map_of_an_untrained_size(name: str, mode: str) -> None:
     path = POLICIES / f"{name}.zip"
     if not path.is_file():
