@@ -370,3 +370,21 @@ def test_init_policy_errors_name_the_key(tmp_path: Path) -> None:
     with_pretrain.write_text(f'init_policy = "{init}"\n' + with_pretrain.read_text(encoding="utf-8"), encoding="utf-8")
     with pytest.raises(ConfigError, match=r"'init_policy'.*no \[pretrain\]"):
         load_recipe(with_pretrain)
+
+
+def test_the_shipped_second_stage_started_from_the_shipped_first_stage(monkeypatch: pytest.MonkeyPatch) -> None:
+    import hashlib
+
+    path = POLICIES / "evacuate_grid_tuned.zip"
+    if not path.is_file():
+        pytest.skip(f"{path} not trained yet")
+    monkeypatch.chdir(ROOT)  # init_policy is relative to the working directory
+    recipe = load_recipe(POLICIES / "evacuate_grid_tuned.toml")
+    assert recipe.init_policy == "policies/evacuate_grid.zip" and recipe.pretrain is None
+    card = json.loads(path.with_suffix(".json").read_text(encoding="utf-8"))
+    first = json.loads((POLICIES / "evacuate_grid.json").read_text(encoding="utf-8"))
+    # the weights it started from are the ones shipped as the first stage, and its card names their commit
+    assert card["init_policy"]["sha256"] == hashlib.sha256((POLICIES / "evacuate_grid.zip").read_bytes()).hexdigest()
+    assert card["init_policy"]["card_git_commit"] == first["git_commit"]
+    # the observation it runs with is the first stage's
+    assert card["recipe"]["scenario"] == first["recipe"]["scenario"]
