@@ -254,7 +254,7 @@ class ShepherdGuide:
             The map's tables.
         """
         world = self.guide_map(engine.grid_map)
-        if engine.clock.episode != self._episode or engine.round < self._planned_round:
+        if engine.clock.episode != self._episode:  # a new episode, also one begun without reset()
             self.reset()
             self._episode = engine.clock.episode
         if engine.round != self._planned_round or self.scene is None:
