@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from evac2d.config import ConfigError, ScenarioConfig, resolve_scenario
-from evac2d.errors import InputError
+from evac2d.errors import InputError, user_error_message
 
 DEFAULT_VIDEO = "out/demo.mp4"
 POLICY_SPECS = ("'guide', 'shepherd' or the path of a saved SB3 model (.zip) or of an RLlib run's NAME.rllib, "
@@ -853,35 +853,6 @@ COMMANDS = {"run": cmd_run, "evaluate": cmd_evaluate, "compare": cmd_compare, "m
             "bench": cmd_bench, "validate": cmd_validate}
 
 
-def user_error_message(error: BaseException, command: str | None = None) -> str | None:
-    """The one-line message of an error that is about the user's input, or None for a bug.
-
-    Bad input: :class:`~evac2d.errors.InputError` (ConfigError, PolicyError,
-    OutputPathError), :class:`~evac2d.maps.MapError`, an ``OSError`` naming
-    its file (``filename``), or one raised by evac2d with a message and no
-    errno (``FileNotFoundError("policy file not found: ...")``, a run folder
-    that exists).
-
-    Args:
-        error: What a command raised.
-        command: The subcommand (unused; kept for callers).
-    """
-    if isinstance(error, InputError):  # ConfigError, MapError, PolicyError, OutputPathError, recipe errors
-        return _one_line(str(error))
-    if isinstance(error, OSError):
-        if error.filename is not None:
-            names = f"{error.filename}" + (f" -> {error.filename2}" if error.filename2 is not None else "")
-            return _one_line(f"{names}: {error.strerror or error}")
-        if error.errno is None and str(error):
-            return _one_line(str(error))
-        return None
-    return None
-
-
-def _one_line(text: str) -> str:
-    return "; ".join(line.strip() for line in text.strip().splitlines() if line.strip())
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``evac2d`` console script.
 
@@ -906,7 +877,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"evac2d {args.command}: terminated (SIGTERM); no partial output left", file=sys.stderr)
         return int(terminated.code)
     except Exception as error:
-        message = user_error_message(error, args.command)
+        message = user_error_message(error)
         if message is None:
             raise
         print(f"evac2d {args.command}: error: {message}", file=sys.stderr)

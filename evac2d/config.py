@@ -269,7 +269,7 @@ class ScenarioConfig:
             at the last deal while they are unattended, as the shepherd's fetching robot keeps
             its claim when humans join it on the way (``local`` only).
         shepherd_claims: With ``claim``, the claim plane shows the human the scripted shepherd's
-            planner sends the observer to (at most one; :class:`evac2d.eval.guides.ShepherdGuide`,
+            planner sends the observer to (at most one; :class:`evac2d.guides.scripted.ShepherdGuide`,
             its claims with their depth, stickiness and memory) instead of the deal to the
             nearest free robot (``local`` only; not with ``claim_memory``).
         map_seeds: ``[first, last)`` generator seeds of ``map = "generated"``;

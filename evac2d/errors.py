@@ -4,7 +4,8 @@ Every error here is a :class:`ValueError` (so existing ``except ValueError``
 code keeps working) and carries a one-line message naming what is wrong,
 where (file, line, key or argument) and what would be valid. The ``evac2d``
 command prints these as one line; anything else that escapes a command is a
-bug and keeps its traceback (see :func:`evac2d.cli.main`).
+bug and keeps its traceback (see :func:`evac2d.cli.main`); :func:`user_error_message`
+tells the two apart.
 
 * :class:`InputError`: the base class. :class:`evac2d.config.ConfigError`
   (scenarios, recipes) and :class:`evac2d.maps.MapError` derive from it.
@@ -42,3 +43,31 @@ def first_line(error: BaseException, with_type: bool = False) -> str:
     if with_type:
         return f"{type(error).__name__}: {text}".rstrip(": ")
     return text or type(error).__name__
+
+
+def user_error_message(error: BaseException) -> str | None:
+    """The one-line message of an error that is about the user's input, or None for a bug.
+
+    Bad input: :class:`InputError` (ConfigError, PolicyError,
+    OutputPathError), :class:`~evac2d.maps.MapError`, an ``OSError`` naming
+    its file (``filename``), or one raised by evac2d with a message and no
+    errno (``FileNotFoundError("policy file not found: ...")``, a run folder
+    that exists).
+
+    Args:
+        error: What a command raised.
+    """
+    if isinstance(error, InputError):  # ConfigError, MapError, PolicyError, OutputPathError, recipe errors
+        return _one_line(str(error))
+    if isinstance(error, OSError):
+        if error.filename is not None:
+            names = f"{error.filename}" + (f" -> {error.filename2}" if error.filename2 is not None else "")
+            return _one_line(f"{names}: {error.strerror or error}")
+        if error.errno is None and str(error):
+            return _one_line(str(error))
+        return None
+    return None
+
+
+def _one_line(text: str) -> str:
+    return "; ".join(line.strip() for line in text.strip().splitlines() if line.strip())

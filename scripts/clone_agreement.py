@@ -33,8 +33,8 @@ from evac2d.config import ScenarioConfig, resolve_scenario
 from evac2d.envs.observations import local_layout
 from evac2d.errors import InputError
 from evac2d.eval.evaluate import make_eval_env, run_episode
-from evac2d.eval.guides import ShepherdGuide
 from evac2d.eval.policies import Policy, load_policy
+from evac2d.guides.scripted import ShepherdGuide
 
 
 @dataclasses.dataclass

@@ -24,7 +24,7 @@ import statistics
 from evac2d.config import resolve_scenario
 from evac2d.errors import InputError
 from evac2d.eval.evaluate import make_eval_env, run_episode
-from evac2d.eval.guides import ShepherdGuide
+from evac2d.guides.scripted import ShepherdGuide
 
 
 def parse_team(text: str) -> tuple[int, int]:

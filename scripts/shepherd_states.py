@@ -27,7 +27,7 @@ import dataclasses
 from evac2d.config import resolve_scenario
 from evac2d.errors import InputError
 from evac2d.eval.evaluate import make_eval_env, run_episode
-from evac2d.eval.guides import ShepherdGuide
+from evac2d.guides.scripted import ShepherdGuide
 
 ALONE, HELD, WALKING = "needy, alone", "held", "walking out"
 

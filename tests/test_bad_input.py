@@ -28,7 +28,7 @@ from evac2d import cli
 from evac2d.atomic import atomic_output, check_output_path
 from evac2d.cli import main
 from evac2d.config import ConfigError, ScenarioConfig, check_physics_fits
-from evac2d.errors import InputError, OutputPathError, PolicyError
+from evac2d.errors import InputError, OutputPathError, PolicyError, user_error_message
 from evac2d.maps import load_map
 
 REPO = Path(__file__).resolve().parents[1]
@@ -441,15 +441,15 @@ def test_a_bug_shows_its_traceback_on_the_real_command_line(tmp_path: Path) -> N
 
 
 def test_user_error_message_sorts_errors() -> None:
-    assert cli.user_error_message(FileNotFoundError(2, "No such file or directory", "x.json")) == \
+    assert user_error_message(FileNotFoundError(2, "No such file or directory", "x.json")) == \
         "x.json: No such file or directory"
-    assert cli.user_error_message(FileNotFoundError("policy file not found: p.zip")) == "policy file not found: p.zip"
-    assert cli.user_error_message(OSError(28, "No space left on device")) is None  # no path: not one line
+    assert user_error_message(FileNotFoundError("policy file not found: p.zip")) == "policy file not found: p.zip"
+    assert user_error_message(OSError(28, "No space left on device")) is None  # no path: not one line
     message = "invalid value for 'x': 1; valid: 2"
-    assert cli.user_error_message(ConfigError(message)) == message
-    assert cli.user_error_message(ConfigError("two\nlines")) == "two; lines"
-    assert cli.user_error_message(ValueError("a bug"), "evaluate") is None
-    assert cli.user_error_message(KeyError("a bug"), "maps") is None
+    assert user_error_message(ConfigError(message)) == message
+    assert user_error_message(ConfigError("two\nlines")) == "two; lines"
+    assert user_error_message(ValueError("a bug")) is None
+    assert user_error_message(KeyError("a bug")) is None
 
 
 # ------------------------------------------------------------------------------------------- signals

@@ -84,7 +84,7 @@ the ninth with the exit view):
   join it on the way; the observation then depends on the episode so far, not
   only on the current state. With ``shepherd_claims = true`` instead the
   plane shows the one human the scripted shepherd's planner
-  (:meth:`evac2d.eval.guides.ShepherdGuide.plan`, run by the observer on the
+  (:meth:`evac2d.guides.scripted.ShepherdGuide.plan`, run by the observer on the
   episode as it goes, whatever the robots do) sends the observer to: one
   claim per robot and one robot per human, nearest pairs first with the deep
   humans first, kept from round to round, a robot with followers claiming
@@ -417,7 +417,7 @@ class LocalObserver:
         self.claim_memory = bool(engine.config.claim_memory)
         self._planner: Any = None
         if engine.config.shepherd_claims:
-            from evac2d.eval.guides import ShepherdGuide  # the scripted planner, not the envs' own rule
+            from evac2d.guides.scripted import ShepherdGuide  # the scripted planner, not the envs' own rule
 
             self._planner = ShepherdGuide()
         self.size = local_size(self.window, self.compass, self.exit_view, self.claim)

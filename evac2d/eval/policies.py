@@ -5,7 +5,7 @@ A policy maps one robot's observation to one of the 9 actions::
     action = policy.act(observation, robot_index, engine)
 
 ``engine`` is there for policies that read the world directly (the scripted
-guides of :mod:`evac2d.eval.guides`); learned policies use the observation
+guides of :mod:`evac2d.guides.scripted`); learned policies use the observation
 only. :func:`load_policy` turns a spec into a policy: ``"guide"`` (the
 scripted guide), ``"shepherd"`` (robots that fetch and lead humans), a path
 to an SB3 ``.zip`` (DQN, PPO or A2C; also the paper's legacy SB3-1.5 files),
@@ -16,6 +16,7 @@ or an RLlib policy folder (:class:`RLlibPolicy`: ``NAME.rllib``, a run folder
 from __future__ import annotations
 
 import json
+import re
 import warnings
 import zipfile
 from collections.abc import Callable
@@ -27,7 +28,7 @@ import numpy as np
 from evac2d.engines.base import N_ACTIONS
 from evac2d.envs.observations import KINDS, local_layout
 from evac2d.errors import PolicyError, first_line
-from evac2d.eval.guides import ScriptedGuide, ShepherdGuide
+from evac2d.guides.scripted import ScriptedGuide, ShepherdGuide
 
 __all__ = ["GUIDE_NAMES", "SHEPHERD_NAMES", "Policy", "RLlibPolicy", "SB3Policy", "ScriptedGuide", "ShepherdGuide",
            "SwitchingPolicy", "load_policy"]
@@ -144,6 +145,20 @@ def _greedy_network(model: Any) -> Callable[[Any], Any] | None:
 
 RLLIB_MODULE_ID = "shared_robot"
 """The module id of evac2d's RLlib runs: the one shared policy (``evac2d.training.rllib_backend.SHARED_POLICY``)."""
+CHECKPOINT_DIR_RE = re.compile(r"^(?P<name>.+)_(?P<steps>\d+)_steps$")
+"""The folder name of a run's Algorithm checkpoint: ``NAME_<steps>_steps``."""
+
+
+def latest_rllib_checkpoint(folder: Path) -> tuple[Path, int] | None:
+    """The Algorithm checkpoint with the most steps in ``folder`` (``NAME_<steps>_steps/``), or None."""
+    best: tuple[int, Path] | None = None
+    if not folder.is_dir():
+        return None
+    for path in folder.iterdir():
+        match = CHECKPOINT_DIR_RE.match(path.name)
+        if path.is_dir() and match and (best is None or int(match["steps"]) > best[0]):
+            best = (int(match["steps"]), path)
+    return None if best is None else (best[1], best[0])
 
 
 class RLlibPolicy:
@@ -227,8 +242,6 @@ def rllib_module_folder(path: Path) -> Path:
         return path
     checkpoints = path / "checkpoints"
     if checkpoints.is_dir():
-        from evac2d.training.rllib_backend import latest_rllib_checkpoint
-
         latest = latest_rllib_checkpoint(checkpoints)
         if latest is not None:
             return rllib_module_folder(latest[0])

@@ -2,7 +2,7 @@
 
 An evaluation with ``evac2d evaluate --why`` watches the last
 :data:`WINDOW` rounds of every episode (the world as the shepherd reads it,
-:class:`~evac2d.eval.guide_world.Scene`) and gives each truncated episode one
+:class:`~evac2d.guides.world.Scene`) and gives each truncated episode one
 cause, the first of :data:`CAUSES` that holds for some human still inside at
 the end:
 
@@ -25,9 +25,9 @@ from typing import Any
 
 from evac2d.config import ScenarioConfig
 from evac2d.eval.evaluate import make_eval_env, run_episode
-from evac2d.eval.guide_world import GuideMap, Scene, read_scene
 from evac2d.eval.metrics import EpisodeMetrics
 from evac2d.eval.policies import Policy
+from evac2d.guides.world import GuideMap, Scene, read_scene
 from evac2d.maps import GridMap
 
 CAUSES = ("sees an exit", "follows a robot near an exit", "follows a robot", "unattended, robots moving",
@@ -68,7 +68,7 @@ class StrandingRecorder:
     """``on_step`` hook of :func:`~evac2d.eval.evaluate.run_episode` that keeps the last :data:`WINDOW` scenes.
 
     Attributes:
-        world_of: The map's :class:`~evac2d.eval.guide_world.GuideMap` from a ``GridMap`` (cached by the caller).
+        world_of: The map's :class:`~evac2d.guides.world.GuideMap` from a ``GridMap`` (cached by the caller).
         trail: The scenes so far; set it to None before an episode.
         world: The tables of the map of the last scene.
     """
@@ -103,7 +103,7 @@ def evaluate_strandings(policy: Policy, config: ScenarioConfig, mode: str, episo
         The metrics of each episode (as :func:`~evac2d.eval.evaluate.evaluate` gives them) and, per
         episode, its cause, None where the episode was not truncated.
     """
-    from evac2d.eval.guides import ShepherdGuide
+    from evac2d.guides.scripted import ShepherdGuide
 
     env = make_eval_env(config, mode)
     recorder = StrandingRecorder(ShepherdGuide().guide_map)

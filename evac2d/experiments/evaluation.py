@@ -29,9 +29,9 @@ from pathlib import Path
 from typing import Any
 
 from evac2d.atomic import atomic_output
-from evac2d.experiments.recipes import file_hash
 from evac2d.experiments.rows import Row
 from evac2d.experiments.training import runs_dir
+from evac2d.training.card import file_hash
 
 EVAL_SEED = 2_000_000
 """First seed of every row's evaluation episodes."""

@@ -78,15 +78,6 @@ def recipe_hash(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def file_hash(path: Path) -> str:
-    """sha256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with path.open("rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def to_toml(values: Mapping[str, Any]) -> str:
     """TOML text of plain values (scalars, lists of scalars, tables, lists of tables)."""
     lines: list[str] = []

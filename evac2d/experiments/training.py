@@ -39,7 +39,8 @@ from pathlib import Path
 from typing import Any
 
 from evac2d.atomic import atomic_output
-from evac2d.experiments.recipes import file_hash, recipe_hash, run_recipe_text
+from evac2d.experiments.recipes import recipe_hash, run_recipe_text
+from evac2d.training.card import file_hash
 from evac2d.training.runs import RunPaths, holds_files
 
 POLL_S = 1.0

@@ -12,12 +12,14 @@
   repository (a worktree run without ``PYTHONPATH`` imports the editable
   install's tree), that one's too.
 * :func:`library_versions`.
-* :func:`init_policy_record`: the saved model a run started from (``init_policy``).
+* :func:`init_policy_record`: the saved model a run started from (``init_policy``),
+  by its :func:`file_hash`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import platform
@@ -193,12 +195,19 @@ def recipe_source_state(recipe: TrainingRecipe, own_outputs: Sequence[Path] = ()
     return state
 
 
+def file_hash(path: Path) -> str:
+    """sha256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with path.open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 def init_policy_record(recipe: TrainingRecipe) -> dict[str, Any] | None:
     """What the card records of the recipe's ``init_policy``: path, SHA-256, and its own card's commit if beside it."""
     if recipe.init_policy is None:
         return None
-    from evac2d.experiments.recipes import file_hash
-
     path = Path(recipe.init_policy)
     record: dict[str, Any] = {"path": str(path), "sha256": file_hash(path)}
     card = path.with_suffix(".json")

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from evac2d.errors import user_error_message
+
 __all__ = ["RowResult", "map_on_ray", "run_rows_on_ray", "train_row"]
 
 
@@ -53,7 +55,6 @@ class RowResult:
 
 def train_row(recipe: str, resume: bool = False, overwrite: bool = False) -> RowResult:
     """Train one recipe (what each Ray task of :func:`run_rows_on_ray` runs; also callable directly)."""
-    from evac2d.cli import user_error_message
     from evac2d.training.train import run_training
 
     path = Path(recipe)

@@ -38,7 +38,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import re
 import shutil
 import signal
 import tempfile
@@ -54,7 +53,7 @@ from typing import Any
 from evac2d.atomic import atomic_output
 from evac2d.config import ConfigError
 from evac2d.errors import first_line
-from evac2d.eval.policies import RLLIB_MODULE_ID
+from evac2d.eval.policies import RLLIB_MODULE_ID, latest_rllib_checkpoint
 from evac2d.training.card import final_evaluation, json_safe, library_versions, recipe_source_state
 from evac2d.training.recipe import TrainingRecipe
 from evac2d.training.rllib_settings import MODEL_KEYS
@@ -73,7 +72,6 @@ RLLIB_MANIFEST_KEYS = ("backend", "algorithm", "mode")
 """Recipe keys a resumed RLlib run must keep (``run.json``)."""
 OBJECT_STORE_BYTES = 256 * 1024**2
 """Object store of a local Ray that :func:`ray_session` starts."""
-CHECKPOINT_DIR_RE = re.compile(r"^(?P<name>.+)_(?P<steps>\d+)_steps$")
 PROGRESS_COLUMNS = ("time/total_timesteps", "rollout/ep_rew_mean", "rollout/ep_len_mean", "time/iterations",
                     "time/time_elapsed")
 """Columns of an RLlib run's ``progress.csv`` (named as in SB3's log, so ``evac2d plot curves`` reads both)."""
@@ -188,18 +186,6 @@ def build_config(recipe: TrainingRecipe) -> Any:
 
 def _where(recipe: TrainingRecipe) -> str:
     return f"{recipe.source}: " if recipe.source else ""
-
-
-def latest_rllib_checkpoint(folder: Path) -> tuple[Path, int] | None:
-    """The Algorithm checkpoint with the most steps in ``folder`` (``NAME_<steps>_steps/``), or None."""
-    best: tuple[int, Path] | None = None
-    if not folder.is_dir():
-        return None
-    for path in folder.iterdir():
-        match = CHECKPOINT_DIR_RE.match(path.name)
-        if path.is_dir() and match and (best is None or int(match["steps"]) > best[0]):
-            best = (int(match["steps"]), path)
-    return None if best is None else (best[1], best[0])
 
 
 def agent_steps(result: Mapping[str, Any]) -> int:

@@ -26,7 +26,7 @@ from evac2d.envs.observations import (
     split_local,
 )
 from evac2d.envs.pettingzoo import physics_parallel_env
-from evac2d.eval.guides import ShepherdGuide
+from evac2d.guides.scripted import ShepherdGuide
 from tests.conftest import make_map
 
 WALL_P, EXIT_P, HUMAN_P, ROBOT_P, DIST_P, NEEDY_P, FOLLOWER_P, VIEW_P = range(8)

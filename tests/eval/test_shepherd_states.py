@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from evac2d.eval.guide_world import GuideMap, Scene
-from evac2d.eval.guides import ShepherdGuide, Task
+from evac2d.guides.scripted import ShepherdGuide, Task
+from evac2d.guides.world import GuideMap, Scene
 from tests.conftest import make_map
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "shepherd_states.py"

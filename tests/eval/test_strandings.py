@@ -12,9 +12,9 @@ import pytest
 
 from evac2d.config import resolve_scenario
 from evac2d.eval.evaluate import evaluate
-from evac2d.eval.guide_world import GuideMap, Scene
-from evac2d.eval.guides import ScriptedGuide
 from evac2d.eval.strandings import CAUSES, IDLE_CELLS, evaluate_strandings, format_strandings, stranding_cause
+from evac2d.guides.scripted import ScriptedGuide
+from evac2d.guides.world import GuideMap, Scene
 from tests.conftest import make_map
 
 ROOM = [

@@ -1,4 +1,4 @@
-"""What the scripted shepherd (:mod:`evac2d.eval.guides`) knows of the world: map tables and the scene.
+"""What the scripted shepherd (:mod:`evac2d.guides.scripted`) knows of the world: map tables and the scene.
 
 :class:`GuideMap` holds the static tables of one map layout (walls and exits)
 on flat cells ``row * cols + col``: the robots' moves in either mode, walking
@@ -227,7 +227,7 @@ class Scene:
         sees_exit: True where the human sees an exit (the engine's rule).
         exit_distance: Distance to the best exit in sight (``inf`` if none).
         guide: Robot each human belongs to (the shepherd's bookkeeping, :meth:`ShepherdGuide._assign_guides
-            <evac2d.eval.guides.ShepherdGuide._assign_guides>`): the robot it follows, or the leading robot it
+            <evac2d.guides.scripted.ShepherdGuide._assign_guides>`): the robot it follows, or the leading robot it
             followed last round while another robot passing by draws it for a moment; -1 for none. Defaults to
             ``follows``.
     """

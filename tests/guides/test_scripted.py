@@ -12,12 +12,12 @@ from evac2d.config import ScenarioConfig
 from evac2d.engines.base import EMPTY, EXIT, STAY
 from evac2d.engines.grid import GridEngine
 from evac2d.engines.physics import PhysicsEngine
-from evac2d.eval import guides as guides_module
-from evac2d.eval.guide_world import GuideMap, Scene
-from evac2d.eval.guides import ScriptedGuide, ShepherdGuide, Task
 from evac2d.eval.metrics import episode_metrics
 from evac2d.eval.policies import load_policy
 from evac2d.geometry import MAX_TABLE_CELLS
+from evac2d.guides import scripted as guides_module
+from evac2d.guides.scripted import ScriptedGuide, ShepherdGuide, Task
+from evac2d.guides.world import GuideMap, Scene
 from evac2d.maps import HUMAN, ROBOT, WALL, load_map
 from tests.conftest import make_map
 

@@ -26,7 +26,7 @@ The shepherd plans once per round (:meth:`ShepherdGuide._plan`):
 3. Tasks: ``fetch`` the claimed human (walk toward it; within :data:`APPROACH`
    cells and in sight, wait for it to follow; in the grid it does not wait
    for followers falling out of sight, :data:`FETCH_WAITS`), ``lead`` the
-   group to a free spot beside a door (:mod:`evac2d.eval.guide_world`; a follower who sees the
+   group to a free spot beside a door (:mod:`evac2d.guides.world`; a follower who sees the
    door from there prefers it to the robot and walks out), ``escort``
    (physics, :data:`ESCORT`) walk behind the nearest fetching robot instead of
    parking, ``park`` on a free spot when there is nothing to do (a beacon for
@@ -62,8 +62,8 @@ from typing import Any
 import numpy as np
 
 from evac2d.actions import ACTION_DIRECTIONS, ACTION_OFFSETS, STAY
-from evac2d.eval.guide_world import GuideMap, Scene, distance, read_scene
 from evac2d.geometry import exit_distance_field, nearest_exit_distance
+from evac2d.guides.world import GuideMap, Scene, distance, read_scene
 from evac2d.maps import EMPTY, EXIT, GridMap
 
 COLLECT_RADIUS = {"grid": 3.0, "physics": 6.0}
@@ -479,8 +479,8 @@ class ShepherdGuide:
         out after the move (halved where it will then prefer an exit), and
         :data:`TRAIL_COST` per cell the nearest follower trails beyond
         :data:`LEAD_MAX`. Drawing a human away from an exit or another robot
-        costs :data:`~evac2d.eval.guide_world.ATTRACT_COST` /
-        :data:`~evac2d.eval.guide_world.STEAL_COST` (not for an escort). A robot without followers
+        costs :data:`~evac2d.guides.world.ATTRACT_COST` /
+        :data:`~evac2d.guides.world.STEAL_COST` (not for an escort). A robot without followers
         blocked by bodies takes a short detour over free cells.
         """
         p = s.robot_cell[i]
