@@ -53,24 +53,36 @@ def dotted_name(module: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def imported_modules(module: Path) -> set[tuple[str, int]]:
-    """``(dotted name below evac2d, line)`` of everything of evac2d the module imports, at any depth of its code.
+def imported_modules(source: str, where: str = "<source>") -> set[tuple[str, int]]:
+    """``(dotted name below evac2d, line)`` of everything of evac2d a module's source imports, at any depth.
 
     ``from evac2d.viz import render`` counts as ``viz.render``, ``from evac2d.eval.policies import Policy`` as
-    ``eval.policies.Policy`` (whose longest entry is ``eval``).
+    ``eval.policies.Policy`` (whose longest entry is ``eval``); ``import evac2d`` alone counts as nothing.
+
+    Raises:
+        AssertionError: A relative import or ``from evac2d import *``, which this check cannot place.
     """
     found = set()
-    for node in ast.walk(ast.parse(module.read_text(), str(module))):
+    for node in ast.walk(ast.parse(source, where)):
         names = []
         if isinstance(node, ast.Import):
             names = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, f"{where}, line {node.lineno}: a relative import; write evac2d.<module>"
             names = [f"{node.module}.{alias.name}" for alias in node.names]
+            assert not (node.module == "evac2d" and "evac2d.*" in names), f"{where}, line {node.lineno}: import *"
         for name in names:
             pieces = name.split(".")
             if pieces[0] == "evac2d" and len(pieces) > 1:
                 found.add((".".join(pieces[1:]), node.lineno))
     return found
+
+
+def upward_imports(module: str, source: str) -> list[str]:
+    """The imports of ``source`` (module ``module``, dotted below evac2d) from a layer above its own."""
+    own = layer_of(module)
+    return sorted(f"line {line}: evac2d.{name}" for name, line in imported_modules(source, module)
+                  if layer_of(name) > own)
 
 
 MODULES = sorted(p for p in PACKAGE.rglob("*.py") if p.name != "__init__.py" or p.parent != PACKAGE)
@@ -84,9 +96,24 @@ def test_the_layers_name_every_module_of_the_package() -> None:
     assert layer_of("viz.render") < layer_of("envs") < layer_of("viz.recording")
 
 
+def test_an_import_from_a_layer_above_is_found_also_inside_a_function() -> None:
+    source = (
+        "import numpy\n"
+        "from evac2d.maps import GridMap\n"
+        "from evac2d.viz import render\n"
+        "def late():\n"
+        "    from evac2d.eval.policies import load_policy\n"
+        "    import evac2d.training.card\n"
+        "    from evac2d import cli\n"
+    )
+    assert upward_imports("envs.pettingzoo", source) == [
+        "line 5: evac2d.eval.policies.load_policy", "line 6: evac2d.training.card", "line 7: evac2d.cli"]
+    assert upward_imports("cli", source) == []
+    with pytest.raises(AssertionError, match="relative import"):
+        imported_modules("from ..eval import policies\n")
+
+
 @pytest.mark.parametrize("module", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
 def test_a_module_imports_nothing_from_a_layer_above_its_own(module: Path) -> None:
-    own = layer_of(dotted_name(module))
-    upward = sorted(f"line {line}: evac2d.{name}" for name, line in imported_modules(module)
-                    if layer_of(name) > own)
+    upward = upward_imports(dotted_name(module), module.read_text(encoding="utf-8"))
     assert not upward, f"{module.relative_to(PACKAGE)} reaches up: {', '.join(upward)}"

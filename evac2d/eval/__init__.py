@@ -1,1 +1,1 @@
-"""Evaluation: metrics, running episodes of a policy, the policies themselves (trained and scripted)."""
+"""Evaluation: metrics, running episodes, loading policies (trained, or the guides of evac2d.guides), strandings."""
