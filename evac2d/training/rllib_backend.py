@@ -63,6 +63,7 @@ from evac2d.training.runs import (
     check_resumable,
     remove_failed_run,
     start_fresh_run,
+    terminate_as_interrupt,
     write_manifest,
 )
 
@@ -248,8 +249,6 @@ def train_rllib(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False, o
         ConfigError: The recipe cannot run (one line naming the file and key).
         ValueError: Both ``resume`` and ``overwrite``.
     """
-    from evac2d.training.train import _terminate_as_interrupt
-
     if recipe.backend != "rllib":
         raise ValueError(f"train_rllib needs a recipe with backend = \"rllib\", not {recipe.backend!r}")
     try:
@@ -289,7 +288,7 @@ def train_rllib(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False, o
                     print(f"moved the earlier run {paths.run} to {moved}")
             try:
                 return _train(recipe, paths, algo, resumed_from, resume, progress, on_iteration, source_tree,
-                              ray_info, _terminate_as_interrupt)
+                              ray_info)
             except BaseException:
                 if not resume:
                     remove_failed_run(paths)
@@ -320,7 +319,7 @@ def _check_backend(paths: RunPaths, where: str) -> None:
 
 def _train(recipe: TrainingRecipe, paths: RunPaths, algo: Any, resumed_from: int, resume: bool, progress: bool,
            on_iteration: Callable[[int, Mapping[str, Any]], None] | None, source_tree: dict[str, Any],
-           ray_info: dict[str, Any], terminate_as_interrupt: Any) -> RLlibTrainingResult:
+           ray_info: dict[str, Any]) -> RLlibTrainingResult:
     from evac2d.eval.policies import RLlibPolicy
 
     paths.checkpoints.mkdir(parents=True, exist_ok=True)

@@ -18,14 +18,20 @@ logs, ``run.json``).
   policy and mode; resuming after any of them changed in the recipe is
   refused with one line (so is loading a checkpoint SB3 cannot put on the
   recipe's env).
+* **A stopped run checkpoints.** :func:`terminate_as_interrupt` makes SIGTERM
+  a Ctrl-C while a run trains (both backends).
 """
 
 from __future__ import annotations
 
 import json
 import shutil
+import signal
+import threading
 import time
 import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -181,3 +187,25 @@ def check_resumable(values: dict[str, Any], paths: RunPaths, checkpoint: Path, w
             raise ConfigError(f"{where}cannot resume {paths.run}: it was trained with {key} = {recorded[key]!r}, "
                               f"the recipe now says {values[key]!r}; put {key} = {recorded[key]!r} back, or start "
                               "again with --overwrite")
+
+
+@contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """Treat SIGTERM (``kill``, a scheduler's stop) like Ctrl-C while training: checkpoint, then exit.
+
+    Background jobs started from a script ignore SIGINT, so SIGTERM is how
+    they are stopped; without this, the run would lose up to one checkpoint
+    interval.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(_signum: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -42,12 +42,9 @@ grid), so a checkpoint is just the zip.
 from __future__ import annotations
 
 import json
-import signal
-import threading
 import time
 import warnings
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -84,6 +81,7 @@ from evac2d.training.runs import (
     check_resumable,
     remove_failed_run,
     start_fresh_run,
+    terminate_as_interrupt,
     write_manifest,
 )
 from evac2d.training.vec_env import ParallelVecEnv, make_vec_env
@@ -265,28 +263,6 @@ def _set_anchor(model: BaseAlgorithm, paths: RunPaths, resume: bool) -> None:
         model.save(str(tmp))
 
 
-@contextmanager
-def _terminate_as_interrupt() -> Iterator[None]:
-    """Treat SIGTERM (``kill``, a scheduler's stop) like Ctrl-C while training: checkpoint, then exit.
-
-    Background jobs started from a script ignore SIGINT, so SIGTERM is how
-    they are stopped; without this, the run would lose up to one checkpoint
-    interval.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(_signum: int, _frame: object) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
                  callbacks: Sequence[BaseCallback] = (), progress_bar: bool = True,
                  verbose: int = 0, overwrite: bool = False) -> TrainingResult:
@@ -405,7 +381,7 @@ def _train(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, model: 
     interrupted = False
     if remaining > 0:
         try:
-            with _terminate_as_interrupt():
+            with terminate_as_interrupt():
                 model.learn(total_timesteps=remaining, callback=CallbackList(all_callbacks),
                             reset_num_timesteps=not resume,
                             log_interval=None if isinstance(model, OffPolicyAlgorithm) else 1, progress_bar=False)
