@@ -117,3 +117,16 @@ def test_an_import_from_a_layer_above_is_found_also_inside_a_function() -> None:
 def test_a_module_imports_nothing_from_a_layer_above_its_own(module: Path) -> None:
     upward = upward_imports(dotted_name(module), module.read_text(encoding="utf-8"))
     assert not upward, f"{module.relative_to(PACKAGE)} reaches up: {', '.join(upward)}"
+
+
+PACKAGES = sorted(p for p in PACKAGE.rglob("__init__.py") if p.parent != PACKAGE)
+
+
+@pytest.mark.parametrize("package", PACKAGES, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_a_package_init_imports_nothing_above_its_lowest_module(package: Path) -> None:
+    """Importing ``evac2d.viz.render`` runs ``viz/__init__.py`` first: it must not reach above ``viz.render``."""
+    lowest = min(layer_of(dotted_name(m)) for m in package.parent.rglob("*.py"))
+    upward = sorted(f"line {line}: evac2d.{name}" for name, line in
+                    imported_modules(package.read_text(encoding="utf-8"), dotted_name(package))
+                    if layer_of(name) > lowest)
+    assert not upward, f"{package.relative_to(PACKAGE)} reaches above its lowest module: {', '.join(upward)}"
