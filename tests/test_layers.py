@@ -78,11 +78,14 @@ def imported_modules(source: str, where: str = "<source>") -> set[tuple[str, int
     return found
 
 
-def upward_imports(module: str, source: str) -> list[str]:
-    """The imports of ``source`` (module ``module``, dotted below evac2d) from a layer above its own."""
-    own = layer_of(module)
+def upward_imports(module: str, source: str, ceiling: int | None = None) -> list[str]:
+    """The imports of ``source`` (module ``module``, dotted below evac2d) from a layer above ``ceiling``.
+
+    ``ceiling`` defaults to the module's own layer.
+    """
+    top = layer_of(module) if ceiling is None else ceiling
     return sorted(f"line {line}: evac2d.{name}" for name, line in imported_modules(source, module)
-                  if layer_of(name) > own)
+                  if layer_of(name) > top)
 
 
 MODULES = sorted(p for p in PACKAGE.rglob("*.py") if p.name != "__init__.py" or p.parent != PACKAGE)
@@ -126,7 +129,5 @@ PACKAGES = sorted(p for p in PACKAGE.rglob("__init__.py") if p.parent != PACKAGE
 def test_a_package_init_imports_nothing_above_its_lowest_module(package: Path) -> None:
     """Importing ``evac2d.viz.render`` runs ``viz/__init__.py`` first: it must not reach above ``viz.render``."""
     lowest = min(layer_of(dotted_name(m)) for m in package.parent.rglob("*.py"))
-    upward = sorted(f"line {line}: evac2d.{name}" for name, line in
-                    imported_modules(package.read_text(encoding="utf-8"), dotted_name(package))
-                    if layer_of(name) > lowest)
+    upward = upward_imports(dotted_name(package), package.read_text(encoding="utf-8"), ceiling=lowest)
     assert not upward, f"{package.relative_to(PACKAGE)} reaches above its lowest module: {', '.join(upward)}"
