@@ -58,11 +58,13 @@ def check_output_path(path: str | Path) -> Path:
     """
     path = _checked_name(path)
     created = _make_parents(path)
+    probe: str | None = None
     try:
         fd, probe = _temporary_file(path, ".probe")
         os.close(fd)
-        os.unlink(probe)
-    finally:
+    finally:  # Ctrl-C between making and removing the probe must not leave it behind
+        if probe is not None:
+            Path(probe).unlink(missing_ok=True)
         _remove_folders(created)
     return path
 

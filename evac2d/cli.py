@@ -871,6 +871,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args)
     except KeyboardInterrupt:
+        _forget_caught_interrupt()
         print("evac2d: interrupted", file=sys.stderr)
         return 130
     except Terminated as terminated:
@@ -882,6 +883,19 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"evac2d {args.command}: error: {message}", file=sys.stderr)
         return 2
+
+
+def _forget_caught_interrupt() -> None:
+    """Keep ``python -m evac2d.cli`` exiting with 130 after a Ctrl-C it caught.
+
+    CPython 3.11 marks a ``KeyboardInterrupt`` that leaves an ``exec`` or
+    ``eval`` of a string (dataclasses and namedtuples make their methods so,
+    often while a module is imported) as unhandled, even when a caller
+    catches it, and then a ``-m`` run ends by re-raising ``SIGINT`` at exit
+    instead of with its own exit code. The mark is cleared at the start of
+    the next such ``exec``: this one runs nothing.
+    """
+    exec("")  # an empty string: it clears the mark and runs nothing
 
 
 if __name__ == "__main__":

@@ -230,6 +230,20 @@ def test_atomic_output_names_the_given_path_and_leaves_nothing(tmp_path: Path) -
     assert files_under(tmp_path) == ["afile"]
 
 
+def test_interrupt_while_probing_the_output_folder_leaves_nothing(tmp_path: Path,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    real_close = os.close
+
+    def close_then_interrupt(fd: int) -> None:  # Ctrl-C lands between making the probe and removing it
+        real_close(fd)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("evac2d.atomic.os.close", close_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        check_output_path(tmp_path / "new" / "out.mp4")
+    assert files_under(tmp_path) == []
+
+
 def test_replace_onto_a_folder_names_the_path(tmp_path: Path) -> None:
     target = tmp_path / "out.json"
     with pytest.raises(OutputPathError, match=f"cannot write {target}: it is a folder"):
@@ -440,6 +454,20 @@ def test_a_bug_shows_its_traceback_on_the_real_command_line(tmp_path: Path) -> N
     assert "Traceback" in result.stderr and "ValueError: a bug in a handler" in result.stderr
 
 
+def test_interrupt_caught_after_an_exec_still_exits_130_under_python_m(tmp_path: Path) -> None:
+    # CPython marks a KeyboardInterrupt that left an exec of a string (a dataclass being made while a module
+    # is imported, say) as unhandled; a ``-m`` run then dies by SIGINT (-2) instead of returning main's 130
+    (tmp_path / "interrupt_in_exec.py").write_text(
+        "import sys\n"
+        "from evac2d import cli\n"
+        "cli.COMMANDS['run'] = lambda args: exec('raise KeyboardInterrupt')\n"
+        "sys.exit(cli.main(['run']))\n")
+    result = subprocess.run([sys.executable, "-m", "interrupt_in_exec"], capture_output=True, text=True,
+                            cwd=tmp_path, env={**os.environ, "PYTHONPATH": f"{REPO}{os.pathsep}{tmp_path}"})
+    assert result.returncode == 130, result.stderr
+    assert result.stderr.strip().splitlines() == ["evac2d: interrupted"]
+
+
 def test_user_error_message_sorts_errors() -> None:
     assert user_error_message(FileNotFoundError(2, "No such file or directory", "x.json")) == \
         "x.json: No such file or directory"
@@ -469,7 +497,8 @@ def test_signal_during_render_leaves_no_file_and_no_partial(signum: int, code: i
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 240
-        while not (out.parent.is_dir() and any(p.name.startswith(".episode.") for p in out.parent.iterdir())):
+        # the video's partial file, not the probe that checks the folder first (``.episode.*.probe``)
+        while not (out.parent.is_dir() and any(p.name.endswith(".partial.gif") for p in out.parent.iterdir())):
             assert process.poll() is None, process.communicate()
             assert time.monotonic() < deadline, "the partial file never appeared"
             time.sleep(0.02)
