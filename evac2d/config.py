@@ -367,6 +367,10 @@ class ScenarioConfig:
                  "a table of map generator options")
         _require(_is_num(self.time_limit_s) and self.time_limit_s >= 0, "time_limit_s", self.time_limit_s,
                  "a number >= 0 (seconds; 0: no limit)")
+        if self.objective == "evacuate" and self.n_humans == 0:
+            raise ConfigError("invalid value for 'n_humans': 0, but the 'evacuate' objective ends when every human "
+                              "is out, so the episode would be over before it starts; valid: n_humans >= 1, or "
+                              "objective = 'paper'")
         weights = self.rewards if self.objective == "paper" else self.evacuation
         table = "rewards" if self.objective == "paper" else "evacuation"
         if not any(getattr(weights, f.name) for f in fields(weights)):

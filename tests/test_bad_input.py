@@ -83,6 +83,7 @@ SCENARIO_CASES = [
     ("collect_distance_huge", {"collect_distance": 1e9}, ("'collect_distance'", "1000")),
     ("handicap_nan", {"robot_handicap": float("nan")}, ("'robot_handicap'", "valid")),
     ("map_blank", {"map": "  "}, ("'map'", "built-in map name")),
+    ("evacuate_nobody", {"objective": "evacuate", "n_humans": 0}, ("'n_humans'", "'evacuate'", "n_humans >= 1")),
 ]
 
 
@@ -120,6 +121,7 @@ MAP_CASES = [
      ("'physics.decision_dt_s'", "one cell at free speed", "5000", "at most 1000 substeps")),
     ("generated_cells_too_small", {"map": "generated", "observation": "local", "generator": {"cell_size_m": 0.2}},
      ("'physics.robot_radius_m'", "0.2 m cell", "generated-0-", "<= 0.1")),
+    ("no_decision_step_fits", {"max_cycles": 2}, ("'max_cycles'", "takes 3 turns", "max_cycles >= n_robots (3)")),
 ]
 
 

@@ -58,7 +58,7 @@ import pymunk.batch as batch
 
 from evac2d.actions import STAY
 from evac2d.buildings import BuildingPlan
-from evac2d.config import ScenarioConfig, check_physics_fits
+from evac2d.config import ConfigError, ScenarioConfig, check_physics_fits
 from evac2d.engines.base import (
     EXITED,
     HIT_ROBOT,
@@ -143,6 +143,11 @@ class PhysicsEngine(ClockViews):
         self.n_humans = config.n_humans
         self.buildings.check_capacity(self.n_robots, self.n_humans)
         check_physics_fits(self.params, self.base_map)
+        if config.max_cycles < self.n_robots:
+            raise ConfigError(f"invalid value for 'max_cycles': {config.max_cycles}, but a decision step of the "
+                              f"physics mode moves all {self.n_robots} robots at once and takes {self.n_robots} "
+                              f"turns, so none would fit; valid: max_cycles >= n_robots ({self.n_robots}) in the "
+                              "physics mode")
         p = self.params
         cell = self.base_map.cell_size_m
         self.decision_dt_s = p.decision_dt_s if p.decision_dt_s > 0 else cell / p.human_speed_mps
