@@ -63,7 +63,12 @@ def scenario_from_args(args: argparse.Namespace) -> ScenarioConfig:
             raise ConfigError(f"--set expects key=value, got {item!r}")
         if "." in key:
             table, sub = key.split(".", 1)
-            changes.setdefault(table, {})[sub] = _parse_value(value)
+            values = changes.setdefault(table, {})
+            if not isinstance(values, dict):
+                raise ConfigError(f"--set {item}: an earlier --set gave {table!r} the value {values!r}, not a table; "
+                                  f"valid: the table's keys one by one ({table}.KEY=VALUE), or the whole table once "
+                                  f"({table}={{KEY = VALUE, ...}})")
+            values[sub] = _parse_value(value)
         else:
             changes[key] = _parse_value(value)
     if getattr(args, "max_cycles", None):
