@@ -395,7 +395,10 @@ class ScenarioConfig:
             name = values.pop("preset")
             if base is not None:
                 raise ConfigError(f"{prefix}'preset' cannot be combined with a base configuration")
-            base = preset(name)
+            try:
+                base = preset(name)
+            except ConfigError as error:
+                raise ConfigError(f"{prefix}{error}") from None
         base = base or cls()
         valid = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - valid)
@@ -558,7 +561,7 @@ def preset(name: str) -> ScenarioConfig:
     Raises:
         ConfigError: Unknown preset name.
     """
-    if name not in _PRESETS:
+    if not isinstance(name, str) or name not in _PRESETS:
         raise ConfigError(f"unknown preset {name!r}; valid presets: {', '.join(_PRESETS)}")
     return ScenarioConfig.from_dict(_PRESETS[name], base=ScenarioConfig())
 

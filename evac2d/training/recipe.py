@@ -414,7 +414,7 @@ def preset_changes(name: Any, source: str = "") -> dict[str, Any]:
     """
     try:
         values = preset(name).to_dict()
-    except (ConfigError, TypeError) as error:
+    except ConfigError as error:
         raise ConfigError(f"{source}: {error}" if source else str(error)) from None
     default = ScenarioConfig().to_dict()
     changes: dict[str, Any] = {}
