@@ -108,6 +108,10 @@ class PhysicsEngine(ClockViews):
         n_robots: Overrides ``config.n_robots``; 0 is allowed here (pedestrian
             validation scenarios without robots), the configuration requires >= 1.
 
+    Raises:
+        ConfigError: A body does not fit the map (:func:`~evac2d.config.check_physics_fits`), or
+            ``max_cycles`` is below the number of robots (no decision step fits).
+
     Attributes:
         config: The scenario.
         grid_map: The episode's map (with the episode's doors).
