@@ -831,6 +831,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     for part in parts:
         if part not in valid:
             raise InputError(f"--only: unknown part {part!r}; valid: {', '.join(valid)}")
+    if not parts:
+        raise InputError(f"--only {args.only!r}: names no part; valid: a comma-separated list of {', '.join(valid)}")
     from evac2d import benchmarks
 
     benchmarks.run(parts, quick=args.quick)

@@ -395,6 +395,7 @@ def cli_cases(blocker: str, folder: str, aggregate: str, log: str) -> list[tuple
         ("curves_without_columns", ["plot", "curves", aggregate, "--out", "c.png"], ("no column",)),
         ("plot_out_suffix", ["plot", "bars", aggregate, "--out", "b.jpg"], ("argument --out", ".png")),
         ("bench_part", ["bench", "--only", "gpu"], ("--only: unknown part 'gpu'", "valid")),
+        ("bench_no_part", ["bench", "--only", " , "], ("--only ' , ': names no part", "valid")),
     ]
 
 
