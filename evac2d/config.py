@@ -437,7 +437,7 @@ def _merge_table(cls: type, base: Any, value: Any, name: str, prefix: str) -> An
     valid = {f.name for f in fields(cls)}
     unknown = sorted(set(value) - valid)
     if unknown:
-        raise ConfigError(f"{prefix}unknown key {name}.{unknown[0]!r}; valid keys: {', '.join(sorted(valid))}")
+        raise ConfigError(f"{prefix}unknown key {f'{name}.{unknown[0]}'!r}; valid keys: {', '.join(sorted(valid))}")
     try:
         return dataclasses.replace(base, **dict(value))
     except (ConfigError, ValueError) as error:  # GeneratorParams raises ValueError naming the field

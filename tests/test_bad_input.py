@@ -313,8 +313,10 @@ def test_unusable_policy_is_refused_before_any_episode(command: str, name: str, 
     def no_episode(*args: object, **kwargs: object) -> None:
         raise AssertionError("an episode ran")
 
-    monkeypatch.setattr("evac2d.eval.evaluate.run_episode", no_episode)
+    # recording first: importing it (``from evac2d.eval.evaluate import run_episode``) after evaluate's is patched
+    # would bind the stand-in, and teardown would then "restore" recording to it for every later test
     monkeypatch.setattr("evac2d.viz.recording.run_episode", no_episode)
+    monkeypatch.setattr("evac2d.eval.evaluate.run_episode", no_episode)
     monkeypatch.chdir(tmp_path)
     extra = {"evaluate": ["--episodes", "1", "--quiet"], "render": ["--out", "ep.gif"],
              "compare": ["--episodes", "1", "--quiet"]}[command]

@@ -41,7 +41,7 @@ def test_out_of_range_values_name_the_key(values, fragment):
 def test_unknown_keys_name_the_key_and_valid_ones():
     with pytest.raises(ConfigError, match=r"unknown scenario key 'n_humanz'.*n_humans"):
         ScenarioConfig.from_dict({"n_humanz": 3})
-    with pytest.raises(ConfigError, match=r"unknown key rewards\.'goal_weight'"):
+    with pytest.raises(ConfigError, match=r"unknown key 'rewards\.goal_weight'"):
         ScenarioConfig.from_dict({"rewards": {"goal_weight": 1}})
 
 
