@@ -63,9 +63,11 @@ def check_output_path(path: str | Path) -> Path:
         fd, probe = _temporary_file(path, ".probe")
         os.close(fd)
     finally:  # Ctrl-C between making and removing the probe must not leave it behind
-        if probe is not None:
-            Path(probe).unlink(missing_ok=True)
-        _remove_folders(created)
+        try:
+            if probe is not None:
+                Path(probe).unlink(missing_ok=True)
+        finally:
+            _remove_folders(created)
     return path
 
 

@@ -55,22 +55,25 @@ def scenario_from_args(args: argparse.Namespace) -> ScenarioConfig:
     """The scenario named by ``--scenario``, ``--map`` and ``--set key=value`` options."""
     config = resolve_scenario(args.scenario)
     changes: dict[str, Any] = {}
+    origin: dict[str, tuple[bool, str]] = {}  # key -> (set key by key, the first option that set it)
     if getattr(args, "map", None) is not None:
-        changes["map"] = args.map
+        changes["map"], origin["map"] = args.map, (False, f"--map {args.map}")
     for item in getattr(args, "set", None) or []:
         key, sep, value = item.partition("=")
         if not sep:
             raise ConfigError(f"--set expects key=value, got {item!r}")
-        if "." in key:
-            table, sub = key.split(".", 1)
-            values = changes.setdefault(table, {})
-            if not isinstance(values, dict):
-                raise ConfigError(f"--set {item}: an earlier --set gave {table!r} the value {values!r}, not a table; "
-                                  f"valid: the table's keys one by one ({table}.KEY=VALUE), or the whole table once "
-                                  f"({table}={{KEY = VALUE, ...}})")
-            values[sub] = _parse_value(value)
+        table, dotted, sub = key.partition(".")
+        by_keys, option = origin.get(table, (bool(dotted), ""))
+        if by_keys != bool(dotted):
+            what = "a key of it" if by_keys else f"it to {changes[table]!r}"
+            raise ConfigError(f"--set {item}: {option} set {what} already; valid: the keys of {table!r} one by one "
+                              f"({table}.KEY=VALUE), or the whole table once ({table}={{KEY = VALUE, ...}})")
+        if dotted:
+            changes.setdefault(table, {})[sub] = _parse_value(value)
+            origin.setdefault(table, (True, f"--set {item}"))
         else:
             changes[key] = _parse_value(value)
+            origin[table] = (False, f"--set {item}")
     if getattr(args, "max_cycles", None):
         changes["max_cycles"] = args.max_cycles
     return ScenarioConfig.from_dict(changes, base=config) if changes else config
@@ -832,7 +835,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if part not in valid:
             raise InputError(f"--only: unknown part {part!r}; valid: {', '.join(valid)}")
     if not parts:
-        raise InputError(f"--only {args.only!r}: names no part; valid: a comma-separated list of {', '.join(valid)}")
+        raise InputError(f"--only: no part in {args.only!r}; valid: a comma-separated list of {', '.join(valid)}")
     from evac2d import benchmarks
 
     benchmarks.run(parts, quick=args.quick)
@@ -878,7 +881,6 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args)
     except KeyboardInterrupt:
-        _forget_caught_interrupt()
         print("evac2d: interrupted", file=sys.stderr)
         return 130
     except Terminated as terminated:
@@ -890,17 +892,20 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"evac2d {args.command}: error: {message}", file=sys.stderr)
         return 2
+    finally:
+        _forget_caught_interrupt()  # main returns its code: also 130 from a training that caught Ctrl-C itself
 
 
 def _forget_caught_interrupt() -> None:
-    """Keep ``python -m evac2d.cli`` exiting with 130 after a Ctrl-C it caught.
+    """Keep ``python -m evac2d.cli`` exiting with main's code after a Ctrl-C that was caught.
 
-    CPython 3.11 marks a ``KeyboardInterrupt`` that leaves an ``exec`` or
-    ``eval`` of a string (dataclasses and namedtuples make their methods so,
-    often while a module is imported) as unhandled, even when a caller
+    CPython (3.11 here) marks a ``KeyboardInterrupt`` that leaves an ``exec``
+    or ``eval`` of a string (dataclasses and namedtuples make their methods
+    so, often while a module is imported) as unhandled, even when a caller
     catches it, and then a ``-m`` run ends by re-raising ``SIGINT`` at exit
-    instead of with its own exit code. The mark is cleared at the start of
-    the next such ``exec``: this one runs nothing.
+    instead of with its own exit code (the console script ``evac2d`` is not
+    affected). The mark is cleared at the start of the next such ``exec``:
+    this one runs nothing. An interrupt that does leave ``main`` sets it again.
     """
     exec("")  # an empty string: it clears the mark and runs nothing
 

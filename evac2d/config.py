@@ -255,7 +255,7 @@ class ScenarioConfig:
             see :mod:`evac2d.envs.observations`.
         objective: ``"paper"`` (the episode ends when every robot is out; the
             paper's reward) or ``"evacuate"`` (it ends when every human is out;
-            team reward of :class:`EvacuationRewards`).
+            team reward of :class:`EvacuationRewards`; needs ``n_humans >= 1``).
         evacuation: Weights of the ``evacuate`` objective's reward.
         window: Side in cells of the ``local`` observation's window (odd).
         compass: Append to the ``local`` observation the directions of the moves down its
@@ -437,7 +437,7 @@ def _merge_table(cls: type, base: Any, value: Any, name: str, prefix: str) -> An
     valid = {f.name for f in fields(cls)}
     unknown = sorted(set(value) - valid)
     if unknown:
-        raise ConfigError(f"{prefix}unknown key {f'{name}.{unknown[0]}'!r}; valid keys: {', '.join(sorted(valid))}")
+        raise ConfigError(f"{prefix}unknown key '{name}.{unknown[0]}'; valid keys: {', '.join(sorted(valid))}")
     try:
         return dataclasses.replace(base, **dict(value))
     except (ConfigError, ValueError) as error:  # GeneratorParams raises ValueError naming the field
@@ -559,7 +559,7 @@ def preset(name: str) -> ScenarioConfig:
     """The configuration of one of the paper's experiments.
 
     Raises:
-        ConfigError: Unknown preset name.
+        ConfigError: Unknown preset name, or not a string.
     """
     if not isinstance(name, str) or name not in _PRESETS:
         raise ConfigError(f"unknown preset {name!r}; valid presets: {', '.join(_PRESETS)}")

@@ -126,8 +126,8 @@ MAP_CASES = [
 
 
 @pytest.mark.parametrize(("values", "fragments"), [c[1:] for c in MAP_CASES], ids=[c[0] for c in MAP_CASES])
-def test_bodies_that_do_not_fit_the_map_fail_in_the_physics_constructor(values: dict,
-                                                                       fragments: tuple[str, ...]) -> None:
+def test_scenarios_the_physics_mode_cannot_play_fail_in_its_constructor(values: dict,
+                                                                        fragments: tuple[str, ...]) -> None:
     from evac2d.envs.pettingzoo import make_env
 
     for kind in ("aec", "parallel"):
@@ -234,13 +234,16 @@ def test_atomic_output_names_the_given_path_and_leaves_nothing(tmp_path: Path) -
 
 def test_interrupt_while_probing_the_output_folder_leaves_nothing(tmp_path: Path,
                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    real_close = os.close
+    class InterruptedOs:  # os as evac2d.atomic sees it: Ctrl-C lands between making the probe and removing it
+        def __getattr__(self, name: str) -> object:
+            return getattr(os, name)
 
-    def close_then_interrupt(fd: int) -> None:  # Ctrl-C lands between making the probe and removing it
-        real_close(fd)
-        raise KeyboardInterrupt
+        @staticmethod
+        def close(fd: int) -> None:
+            os.close(fd)
+            raise KeyboardInterrupt
 
-    monkeypatch.setattr("evac2d.atomic.os.close", close_then_interrupt)
+    monkeypatch.setattr("evac2d.atomic.os", InterruptedOs())
     with pytest.raises(KeyboardInterrupt):
         check_output_path(tmp_path / "new" / "out.mp4")
     assert files_under(tmp_path) == []
@@ -383,7 +386,9 @@ def cli_cases(blocker: str, folder: str, aggregate: str, log: str) -> list[tuple
          ("'rewards'", "every weight is 0")),
         ("handicap", ["evaluate", *gen_args, "--set", "robot_handicap=-1e300"], ("'robot_handicap'", "valid")),
         ("table_then_its_key", ["evaluate", *gen_args, "--set", "physics=3", "--set", "physics.vision=2"],
-         ("--set physics.vision=2", "gave 'physics' the value 3, not a table", "valid")),
+         ("--set physics.vision=2: --set physics=3 set it to 3 already", "valid")),
+        ("key_then_its_table", ["evaluate", *gen_args, "--set", "physics.vision=2", "--set", "physics={x = 1}"],
+         ("--set physics={x = 1}: --set physics.vision=2 set a key of it already", "valid")),
         ("evacuate_nobody", ["evaluate", *gen_args, "--set", "objective=evacuate", "--set", "n_humans=0"],
          ("'n_humans'", "n_humans >= 1")),
         ("physics_round_does_not_fit", ["evaluate", *gen_args, "--mode", "physics", "--max-cycles", "2"],
@@ -397,7 +402,7 @@ def cli_cases(blocker: str, folder: str, aggregate: str, log: str) -> list[tuple
         ("curves_without_columns", ["plot", "curves", aggregate, "--out", "c.png"], ("no column",)),
         ("plot_out_suffix", ["plot", "bars", aggregate, "--out", "b.jpg"], ("argument --out", ".png")),
         ("bench_part", ["bench", "--only", "gpu"], ("--only: unknown part 'gpu'", "valid")),
-        ("bench_no_part", ["bench", "--only", " , "], ("--only ' , ': names no part", "valid")),
+        ("bench_no_part", ["bench", "--only", " , "], ("--only: no part in ' , '", "valid")),
     ]
 
 
@@ -508,8 +513,13 @@ def test_signal_during_render_leaves_no_file_and_no_partial(signum: int, code: i
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 240
-        # the video's partial file, not the probe that checks the folder first (``.episode.*.probe``)
-        while not (out.parent.is_dir() and any(p.name.endswith(".partial.gif") for p in out.parent.iterdir())):
+        def partial_written() -> bool:  # the video's partial file, not the folder check's probe (``.episode.*.probe``)
+            try:
+                return any(p.name.endswith(".partial.gif") for p in out.parent.iterdir())
+            except FileNotFoundError:  # not made yet, or removed with the probe
+                return False
+
+        while not partial_written():
             assert process.poll() is None, process.communicate()
             assert time.monotonic() < deadline, "the partial file never appeared"
             time.sleep(0.02)

@@ -34,7 +34,8 @@ Conventions shared by every env here:
   the constructor, one line naming the key: an invalid field, an observation
   kind the mode lacks, a random door the map has no place for, and in the
   physics mode a body wider than a cell or door of the map
-  (:func:`~evac2d.config.check_physics_fits`); so does ``mode=`` given to an
+  (:func:`~evac2d.config.check_physics_fits`) or ``max_cycles`` below
+  ``n_robots`` (no decision step fits); so does ``mode=`` given to an
   entry point whose id fixes the other mode.
 * Pickling and ``copy.deepcopy`` go through the constructor arguments
   (Gymnasium's ``EzPickle``, as PettingZoo's own envs do): the copy is a fresh
@@ -78,7 +79,8 @@ def make_engine(mode: str, config: ScenarioConfig):  # type: ignore[no-untyped-d
     Raises:
         ConfigError: Unknown mode; the map cannot hold the scenario (the engine's
             own checks, e.g. no place for a random door); in the physics mode a
-            body that does not fit the map (:func:`~evac2d.config.check_physics_fits`).
+            body that does not fit the map (:func:`~evac2d.config.check_physics_fits`)
+            or ``max_cycles`` below ``n_robots`` (no decision step fits).
         MapError: The map file is malformed or cannot hold the bodies.
     """
     if mode not in ENV_IDS:

@@ -226,6 +226,10 @@ class TrainingRecipe:
                 "an integer >= 0")
         require(self.n_envs >= len(self.scenarios), "n_envs",
                 f"an integer >= the number of scenarios ({len(self.scenarios)}), so that every scenario runs")
+        most_robots = max(s.n_robots for s in self.training_scenarios)
+        require(self.mode != "physics" or self.eval_max_cycles >= most_robots, "eval_max_cycles",
+                f"an integer >= n_robots ({most_robots}) in the physics mode, where a decision step takes a turn "
+                "of every robot")
         require(isinstance(self.max_wall_time_s, (int, float)) and not isinstance(self.max_wall_time_s, bool)
                 and 0 <= self.max_wall_time_s < float("inf"), "max_wall_time_s",
                 "a number of seconds >= 0 (0: no limit)")

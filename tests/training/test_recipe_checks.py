@@ -88,6 +88,8 @@ BAD_RECIPES: list[tuple[str, str, Callable[[str], str], str]] = [
      lambda text: re.sub(r"\[scenario\]\npreset = \"baseline\"\nmax_cycles = 300\n\n", "", text), "scenario"),
     ("scenario_key_unknown", "DQN", set_line("max_cycles", "300\nmax_cycle = 3"), "max_cycle"),
     ("observation_not_in_mode", "DQN", set_line("observation", '"continuous"'), "observation"),
+    ("physics_eval_round_does_not_fit", "DQN",
+     lambda text: set_line("eval_max_cycles", "2")(set_line("mode", '"physics"')(text)), "eval_max_cycles"),
     ("eval_seed_in_tuning_seeds", "DQN", add_top("eval_seed = 10_000"), "eval_seed"),
     ("tuning_seeds_not_a_range", "PPO", add_top("tuning_seeds = 5"), "tuning_seeds"),
     ("empty_file", "DQN", lambda text: "", "empty recipe"),

@@ -131,10 +131,13 @@ def test_bad_scenarios_fail_with_one_line(tmp_path: Path, capsys: pytest.Capture
 def test_bad_preset_of_the_recipe_scenario_names_the_file(tmp_path: Path, capsys: pytest.CaptureFixture,
                                                           preset_value: str, shown: str) -> None:
     path = write_recipe(tmp_path, "DQN")
-    path.write_text(path.read_text().replace('preset = "baseline"', f"preset = {preset_value}"))
+    text = path.read_text()
+    assert 'preset = "baseline"' in text
+    path.write_text(text.replace('preset = "baseline"', f"preset = {preset_value}"))
     assert main(["train", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"unknown preset {shown}" in err and f"{path} [scenario]" in err, err
+    assert not RunPaths.for_recipe(path).run.exists()
 
 
 def test_recipe_mixing_map_sizes_fails_naming_the_scenario_and_leaves_nothing(tmp_path: Path,
