@@ -147,11 +147,6 @@ class PhysicsEngine(ClockViews):
         self.n_humans = config.n_humans
         self.buildings.check_capacity(self.n_robots, self.n_humans)
         check_physics_fits(self.params, self.base_map)
-        if config.max_cycles < self.n_robots:
-            raise ConfigError(f"invalid value for 'max_cycles': {config.max_cycles}, but a decision step of the "
-                              f"physics mode moves all {self.n_robots} robots at once and takes {self.n_robots} "
-                              f"turns, so none would fit; valid: max_cycles >= n_robots ({self.n_robots}) in the "
-                              "physics mode")
         p = self.params
         cell = self.base_map.cell_size_m
         self.decision_dt_s = p.decision_dt_s if p.decision_dt_s > 0 else cell / p.human_speed_mps
@@ -171,6 +166,11 @@ class PhysicsEngine(ClockViews):
         self.grid_map = self.base_map
         self._evacuate = config.objective == "evacuate" or self.n_robots == 0  # no robots: a crowd simulation
         self.clock = EpisodeClock(self.n_robots, config.max_cycles, self.decision_dt_s, config.time_limit_s)
+        if not self.clock.round_fits:
+            raise ConfigError(f"invalid value for 'max_cycles': {config.max_cycles}, but a decision step of the "
+                              f"physics mode moves all {self.n_robots} robots at once and takes {self.n_robots} "
+                              f"turns, so none would fit; valid: max_cycles >= n_robots ({self.n_robots}) in the "
+                              "physics mode")
         self.last_events = StepEvents()
         self.wall_repairs = 0
         self._reset_done = False
