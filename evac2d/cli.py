@@ -184,7 +184,7 @@ def _one_torch_thread() -> None:
         torch.set_num_threads(1)
 
 
-CARD_ONLY_FIELDS = ("claim_memory", "shepherd_claims")
+CARD_ONLY_FIELDS = ("claim_memory", "shepherd_claims", "relative_distances")
 """Observation settings a ``local`` vector's length does not tell; a policy's card (``recipe.scenario``) does."""
 
 
@@ -205,7 +205,8 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
     Unless ``--set observation=...`` names a kind, a learned policy whose
     observations are ``local`` vectors of the scenario's window runs with
     ``observation = "local"`` (and ``compass``, ``exit_view`` and ``claim`` as
-    the vector's length says, ``claim_memory`` as the policy's card says
+    the vector's length says, ``claim_memory``, ``shepherd_claims`` and
+    ``relative_distances`` as the policy's card says
     unless ``--set`` names it), and one trained on the ``paper_ego`` grid
     (values up to :data:`~evac2d.envs.observations.EGO`) with
     ``"paper_ego"``; every other policy runs with the scenario as given.
@@ -220,9 +221,9 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
         layout = local_layout(space.shape[0]) if len(space.shape) == 1 else None
         if layout is not None and layout.window == config.window:
             chosen = {"observation": "local", **layout._asdict()}
-            if layout.claim:
-                named_keys = {item.partition("=")[0].strip() for item in (getattr(args, "set", None) or [])}
-                chosen.update((k, v) for k, v in _card_settings(spec).items() if k not in named_keys)
+            named_keys = {item.partition("=")[0].strip() for item in (getattr(args, "set", None) or [])}
+            chosen.update((k, v) for k, v in _card_settings(spec).items()
+                          if k not in named_keys and (layout.claim or k == "relative_distances"))
         elif len(space.shape) == 2 and float(space.high.max()) == EGO:
             chosen = {"observation": "paper_ego"}
     if any(getattr(config, key) != value for key, value in chosen.items()):

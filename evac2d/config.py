@@ -223,7 +223,7 @@ GENERATED_MAP = "generated"
 RULE_SETS = ("paper",)
 
 
-LOCAL_ONLY_FIELDS = ("compass", "exit_view", "claim", "claim_memory", "shepherd_claims")
+LOCAL_ONLY_FIELDS = ("compass", "exit_view", "claim", "claim_memory", "shepherd_claims", "relative_distances")
 """The true-or-false scenario fields that add to the ``local`` observation (and need it)."""
 
 
@@ -272,6 +272,9 @@ class ScenarioConfig:
             planner sends the observer to (at most one; :class:`evac2d.guides.scripted.ShepherdGuide`,
             its claims with their depth, stickiness and memory) instead of the deal to the
             nearest free robot (``local`` only; not with ``claim_memory``).
+        relative_distances: The ``local`` observation's distance planes are read from the
+            observer's cell: 0.5 there, :data:`~evac2d.envs.observations.RELATIVE_SPAN` cells
+            nearer 0 and farther 1 (``local`` only).
         map_seeds: ``[first, last)`` generator seeds of ``map = "generated"``;
             each episode draws one seed from the range.
         time_limit_s: Physics mode: truncate after this much simulated time
@@ -304,6 +307,7 @@ class ScenarioConfig:
     claim: bool = False
     claim_memory: bool = False
     shepherd_claims: bool = False
+    relative_distances: bool = False
     map_seeds: tuple[int, int] = (0, 1000)
     time_limit_s: float = 0.0
     generator: GeneratorParams = field(default_factory=GeneratorParams)

@@ -93,6 +93,16 @@ the ninth with the exit view):
   to fetch them; the planner is the only part of this observation that is not
   a plain reading of the state.
 
+With ``relative_distances = true`` (a scenario field) the distance planes
+(``exit_distance``, ``needy_distance`` and ``claim_distance``) are read from
+the observer's cell: ``0.5 + (d - d0) / (2 RELATIVE_SPAN)`` clipped to
+[0, 1], with ``d`` a cell's walking distance in moves and ``d0`` the
+observer's, so one move changes a plane by ``1 / (2 RELATIVE_SPAN)`` (1/14)
+instead of the map's ``1 / scale``; 1 on walls, outside the map and where a
+plane was 1 already (nobody needy, nobody claimed, out of reach). The slopes
+around the robot are what its next move chooses from; the absolute distances
+are gone (the globals still say how many are needy, claimed and following).
+
 Then the :data:`LOCAL_GLOBALS`: the fraction of humans still inside, the
 share of the episode's budget used (:attr:`EpisodeClock.fraction_used
 <evac2d.engines.base.EpisodeClock.fraction_used>`: turns of ``max_cycles`` or
@@ -364,6 +374,28 @@ def all_pairs_moves(walls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _all_pairs_cached(np.ascontiguousarray(walls, dtype=bool).tobytes(), walls.shape)
 
 
+RELATIVE_SPAN = 7.0
+"""Moves from the observer's cell at which a ``relative_distances`` plane reaches 0 or 1 (the window's half side)."""
+
+
+def relative_plane(plane: np.ndarray, centre: int, moves_per_unit: float) -> None:
+    """Rewrite a distance plane in place as read from ``plane[centre, centre]`` (``relative_distances``).
+
+    Args:
+        plane: A window of a distance plane, 1 where it is at its far end.
+        centre: Index of the observer's row and column in the window.
+        moves_per_unit: Moves that make 1 in ``plane`` (the plane's scale).
+    """
+    here = float(plane[centre, centre])
+    if here >= 1.0:
+        return  # nothing to walk to: the plane stays 1
+    far = plane >= 1.0
+    np.multiply(plane - here, moves_per_unit / (2.0 * RELATIVE_SPAN), out=plane)
+    plane += 0.5
+    np.clip(plane, 0.0, 1.0, out=plane)
+    plane[far] = 1.0
+
+
 def distance_scale(exit_field: np.ndarray) -> float:
     """The moves that map to 1 in the distance planes: the largest exit distance on the map (at least 1)."""
     return max(float(exit_field.max()), 1.0)
@@ -415,6 +447,7 @@ class LocalObserver:
         self.exit_view = bool(engine.config.exit_view)
         self.claim = bool(engine.config.claim)
         self.claim_memory = bool(engine.config.claim_memory)
+        self.relative = bool(engine.config.relative_distances)
         self._planner: Any = None
         if engine.config.shepherd_claims:
             from evac2d.guides.scripted import ShepherdGuide  # the scripted planner, not the envs' own rule
@@ -661,6 +694,11 @@ class LocalObserver:
             g[0] = n_inside / n_humans
             g[2] = int(needy.sum()) / n_humans
             g[3] = int(following.sum()) / n_humans
+        if self.relative:
+            relative_plane(planes[4], h, self._scale)
+            relative_plane(planes[5], h, 2.0 * self._scale)
+            if self.claim:
+                relative_plane(planes[-1], h, 2.0 * self._scale)
         g[1] = engine.clock.fraction_used
         g[6:8] = engine.robot_heading[robot]
         if self.compass:
