@@ -48,11 +48,12 @@ ROOM = [
 def grid_engine(rows: list[str], robot_cells, human_cells, window: int = 5, max_cycles: int = 100,
                 random_move_prob: float = 0.25, vision: float = 7.0, compass: bool = False,
                 exit_view: bool = False, claim: bool = False, claim_memory: bool = False,
-                shepherd_claims: bool = False) -> GridEngine:
+                shepherd_claims: bool = False, relative_distances: bool = False) -> GridEngine:
     config = ScenarioConfig(n_robots=len(robot_cells), n_humans=len(human_cells), window=window,
                             max_cycles=max_cycles, observation="local", random_move_prob=random_move_prob,
                             vision=vision, compass=compass, exit_view=exit_view, claim=claim,
-                            claim_memory=claim_memory, shepherd_claims=shepherd_claims)
+                            claim_memory=claim_memory, shepherd_claims=shepherd_claims,
+                            relative_distances=relative_distances)
     engine = GridEngine(config, grid_map=make_map(rows))
     engine.reset(np.random.default_rng(0), robot_cells=robot_cells, human_cells=human_cells)
     return engine
@@ -98,6 +99,38 @@ def test_local_window_content_at_the_border():
     assert planes[NEEDY_P][2, 2] == pytest.approx(6 / 10)
     assert np.all(planes[NEEDY_P][expected_walls == 1] == 1.0)
     assert not planes[FOLLOWER_P].any()                       # nobody has chosen a robot yet
+
+
+def test_relative_distances_read_the_planes_from_the_observer_cell():
+    # the same state as above, with the distance planes read from the robot's cell (1, 1), 1/14 per move
+    engine = grid_engine(ROOM, robot_cells=[(1, 1), (3, 3)], human_cells=[(2, 2), (5, 7)], relative_distances=True)
+    planes, _ = planes_and_globals(engine, 0)
+    absolute, _ = planes_and_globals(grid_engine(ROOM, robot_cells=[(1, 1), (3, 3)], human_cells=[(2, 2), (5, 7)]), 0)
+    walls = planes[WALL_P] == 1
+    dist, needy = planes[DIST_P], planes[NEEDY_P]
+    assert dist[2, 2] == pytest.approx(0.5) and needy[2, 2] == pytest.approx(0.5)    # the observer's cell
+    assert dist[1, 2] == pytest.approx(0.5 - 1 / 14)           # the exit, one move nearer
+    assert dist[4, 4] == pytest.approx(0.5 + 2 / 14)           # (3, 3): 3 moves from the door, 2 more than (1, 1)
+    assert needy[2, 4] == pytest.approx(0.5 - 2 / 14)          # (1, 3): 4 moves from the needy human, 2 fewer
+    assert np.all(dist[walls] == 1.0) and np.all(needy[walls] == 1.0)
+    for plane in (WALL_P, EXIT_P, HUMAN_P, ROBOT_P, FOLLOWER_P):
+        assert np.array_equal(planes[plane], absolute[plane])  # the other planes are unchanged
+    # a plane that is at its far end stays 1: nobody needy
+    nobody = grid_engine(ROOM, robot_cells=[(1, 1)], human_cells=[(2, 2)], relative_distances=True)
+    assert np.all(planes_and_globals(nobody, 0)[0][NEEDY_P] == 1.0)
+
+
+def test_relative_distances_clip_beyond_the_span():
+    # a long corridor: cells more than 7 moves from the observer's are clipped at 0 and 1
+    corridor = ["#E" + "#" * 20, "#" + "." * 20 + "#", "#" * 22]
+    engine = grid_engine(corridor, robot_cells=[(1, 10)], human_cells=[(1, 20)], window=21,
+                         relative_distances=True)
+    planes, _ = planes_and_globals(engine, 0)
+    row = planes[DIST_P][10]                                   # the corridor row; window col 10 is the robot
+    assert row[10] == pytest.approx(0.5)
+    assert row[3] == pytest.approx(0.0) and row[2] == pytest.approx(0.0)
+    assert row[17] == pytest.approx(1.0) and row[16] == pytest.approx(0.5 + 6 / 14)
+    assert np.all(np.diff(row[1:21]) >= 0)
 
 
 def test_needy_distance_and_follower_planes_after_a_round():
@@ -349,6 +382,13 @@ def test_exit_view_needs_the_local_observation():
         ScenarioConfig(observation="local", exit_view="yes")
 
 
+def test_relative_distances_need_the_local_observation():
+    with pytest.raises(ConfigError, match=r"'relative_distances'.*observation is 'paper'; valid: observation = 'local'"):
+        ScenarioConfig(relative_distances=True)
+    with pytest.raises(ConfigError, match=r"'relative_distances': 'no'; valid: true or false"):
+        ScenarioConfig(observation="local", relative_distances="no")
+
+
 def test_compass_needs_the_local_observation():
     with pytest.raises(ConfigError, match=r"'compass'.*observation is 'paper'; valid: observation = 'local'"):
         ScenarioConfig(compass=True)
@@ -410,7 +450,9 @@ def test_grid_fast_path_matches_the_raster_of_positions():
 
 
 @pytest.mark.parametrize(("kind", "extra"), [("paper", {}), ("paper_ego", {}), ("local", {}),
-                                           ("local", {"exit_view": True, "claim": True, "compass": True})])
+                                           ("local", {"exit_view": True, "claim": True, "compass": True}),
+                                           ("local", {"exit_view": True, "claim": True,
+                                                      "relative_distances": True})])
 def test_grid_and_physics_observe_the_same_at_reset(kind, extra):
     # both engines draw the same spawn cells from the same seed; at reset every
     # physics body sits at its cell centre, so the rasters must agree exactly

@@ -46,10 +46,12 @@ def test_shipped_recipe_shape(name: str) -> None:
 
 def _small_copy(name: str, folder: Path, total_steps: int = 2000, compass: bool | None = None,
                 exit_view: bool | None = None, claim: bool | None = None,
-                claim_memory: bool | None = None, shepherd_claims: bool | None = None) -> Path:
+                claim_memory: bool | None = None, shepherd_claims: bool | None = None,
+                relative_distances: bool | None = None) -> Path:
     """The shipped recipe with few steps, a tiny pretrain on the scripted guide and small networks.
 
-    ``compass``, ``exit_view``, ``claim``, ``claim_memory`` and ``shepherd_claims`` (when given) set those
+    ``compass``, ``exit_view``, ``claim``, ``claim_memory``, ``shepherd_claims`` and ``relative_distances``
+    (when given) set those
     fields of the ``local`` observation in the recipe's ``[scenario]``; ``claim = false`` also turns
     ``claim_memory`` and ``shepherd_claims`` off.
     """
@@ -58,7 +60,8 @@ def _small_copy(name: str, folder: Path, total_steps: int = 2000, compass: bool 
         claim_memory = False if claim_memory is None else claim_memory
         shepherd_claims = False if shepherd_claims is None else shepherd_claims
     fields = {k: v for k, v in (("compass", compass), ("exit_view", exit_view), ("claim", claim),
-                                ("claim_memory", claim_memory), ("shepherd_claims", shepherd_claims))
+                                ("claim_memory", claim_memory), ("shepherd_claims", shepherd_claims),
+                                ("relative_distances", relative_distances))
               if v is not None}
     lines = []
     for line in text.splitlines():
@@ -170,7 +173,7 @@ def test_the_cli_reads_the_observation_fields_from_the_policy(tmp_path: Path, co
     assert ("--set claim=true" in other.stderr) is claim
 
 
-@pytest.mark.parametrize("setting", [None, "claim_memory", "shepherd_claims"])
+@pytest.mark.parametrize("setting", [None, "claim_memory", "shepherd_claims", "relative_distances"])
 def test_the_cli_reads_the_claim_rule_from_the_policy_card(tmp_path: Path, setting: str | None) -> None:
     import argparse
 
