@@ -14,7 +14,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "evac2d"
 
 LAYERS = [
-    {"errors", "actions", "shipped", "atomic"},
+    {"errors", "actions", "shipped", "atomic", "workers"},
     {"maps"},
     {"geometry", "mapgen"},
     {"config"},

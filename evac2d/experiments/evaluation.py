@@ -22,9 +22,8 @@ import hashlib
 import json
 import math
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +31,7 @@ from evac2d.atomic import atomic_output
 from evac2d.experiments.rows import Row
 from evac2d.experiments.training import runs_dir
 from evac2d.training.card import file_hash
+from evac2d.workers import process_pool
 
 EVAL_SEED = 2_000_000
 """First seed of every row's evaluation episodes."""
@@ -130,7 +130,7 @@ def evaluate_rows(rows: Sequence[Row], modes: Sequence[str], out: Path, quick: b
         for key, (spec, path) in todo.items():
             save(key, spec, path, run_evaluation(spec))
     else:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+        with process_pool(jobs) as pool:
             futures = {pool.submit(run_evaluation, spec): (key, spec, path) for key, (spec, path) in todo.items()}
             try:
                 for future in as_completed(futures):

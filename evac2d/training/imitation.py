@@ -43,6 +43,14 @@ in contiguous blocks, put back in episode order: the data set is the same as
 with one), and the fits run on that many torch threads. Playing the
 shepherd and stepping the engines is pure Python, one core per process.
 
+4. **A stopped cloning resumes** (``progress``, the run folder): after each
+   round the fitted weights (``pretrain_round_R.pt``) and the rounds so far
+   with the generator of the fits (``pretrain_progress.json``) are written. A
+   resumed run plays the finished rounds' episodes again (the same seeds, and
+   the learner of each round restored from its weights: the same data set,
+   bit for bit), skips their fits and goes on with the next round. Playing
+   is the smaller part of a cloning (the grid recipe: about a third).
+
 The seeds of demonstration episodes (``[seed, seed + episodes + rounds *
 dagger_episodes)``, :attr:`PretrainConfig.seeds`) are kept out of the card's
 held-out evaluation seeds like the training seeds (see
@@ -56,10 +64,12 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import json
 import math
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -70,6 +80,8 @@ PRETRAIN_ALGORITHMS = ("PPO", "A2C")
 """Algorithms whose policy :func:`pretrain` can fit (actor-critic policies)."""
 VALIDATION_SHARE = 0.1
 """Share of the first round's demonstration episodes held out to measure the cloning's accuracy."""
+PROGRESS_FILE = "pretrain_progress.json"
+"""The finished rounds of a cloning, in its ``progress`` folder (see the module docs)."""
 
 
 @dataclass(frozen=True)
@@ -288,14 +300,13 @@ def _collect_in_processes(demonstrator: Any, scenarios: Sequence[ScenarioConfig]
 
     Four blocks per worker (the episodes differ in length), joined in episode order.
     """
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    from evac2d.workers import process_pool
 
     blocks = min(episodes, 4 * workers)
     bounds = [round(b * episodes / blocks) for b in range(blocks + 1)]
     jobs = [(demonstrator, scenarios, mode, hi - lo, seed + lo, gamma, learner, beta, first_episode + lo)
             for lo, hi in zip(bounds, bounds[1:])]
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with process_pool(workers) as pool:
         parts = list(pool.map(_collect_block, jobs))
     return Demonstrations.concatenate(parts)
 
@@ -412,8 +423,58 @@ def _torch_threads(at_least: int) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
+def finished_rounds(progress: Path) -> int:
+    """How many rounds of a cloning its ``progress`` folder holds (0: none)."""
+    try:
+        return len(json.loads((progress / PROGRESS_FILE).read_text(encoding="utf-8"))["rounds"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
+
+
+def _save_round(progress: Path, policy: Any, record: dict[str, Any], rng: np.random.Generator,
+                seconds: float) -> None:
+    """Write round ``rounds[-1]``'s weights, then the progress file that names it (both atomically)."""
+    import torch
+
+    from evac2d.atomic import atomic_output
+
+    r = record["rounds"][-1]["round"]
+    with atomic_output(progress / f"pretrain_round_{r}.pt") as tmp:
+        torch.save(policy.state_dict(), tmp)
+    with atomic_output(progress / PROGRESS_FILE) as tmp:
+        tmp.write_text(json.dumps({**record, "rng": rng.bit_generator.state, "wall_time_s": round(seconds, 1)})
+                       + "\n", encoding="utf-8")
+
+
+def _load_round(progress: Path, policy: Any, r: int) -> None:
+    """Set ``policy``'s weights to those fitted in round ``r``."""
+    import torch
+
+    policy.load_state_dict(torch.load(progress / f"pretrain_round_{r}.pt", map_location="cpu"))
+
+
+def _read_progress(progress: Path, config: PretrainConfig) -> dict[str, Any] | None:
+    """The finished rounds of an earlier cloning in ``progress`` (None: none).
+
+    Raises:
+        ConfigError: They were made with another ``[pretrain]`` table (one line naming the key).
+    """
+    if finished_rounds(progress) == 0:
+        return None
+    record = json.loads((progress / PROGRESS_FILE).read_text(encoding="utf-8"))
+    for key, value in dataclasses.asdict(config).items():
+        earlier = record["config"].get(key)
+        if (list(earlier) if isinstance(earlier, (list, tuple)) else earlier) != (
+                list(value) if isinstance(value, (list, tuple)) else value):
+            raise ConfigError(f"cannot resume the cloning in {progress}: it was made with [pretrain] {key} = "
+                              f"{earlier!r}, the recipe now says {value!r}; put it back, or start again with "
+                              "--overwrite")
+    return record
+
+
 def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioConfig], mode: str,
-             gamma: float | None = None, log: Callable[[str], None] | None = print) -> dict[str, Any]:
+             gamma: float | None = None, log: Callable[[str], None] | None = print,
+             progress: Path | None = None) -> dict[str, Any]:
     """Clone ``config.demonstrator`` into ``model``'s policy (see the module docs).
 
     Args:
@@ -423,13 +484,17 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
         mode: ``"grid"`` or ``"physics"``.
         gamma: Discount of the value targets (default: the model's ``gamma``).
         log: Progress lines (None: quiet).
+        progress: A folder for each finished round (None: none kept); rounds an
+            earlier cloning finished there are replayed, not fitted again.
 
     Returns:
         The card's ``pretrain`` entry: the configuration, per round the samples,
-        episodes, fit statistics and seconds, and the total seconds.
+        episodes, fit statistics and seconds, the total seconds (earlier runs of a
+        resumed cloning included) and, when resumed, ``resumed_after_rounds``.
 
     Raises:
-        ConfigError: The model is not an actor-critic one.
+        ConfigError: The model is not an actor-critic one, or ``progress`` holds
+            the rounds of another ``[pretrain]`` table.
     """
     from stable_baselines3 import A2C, PPO
 
@@ -446,8 +511,18 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
     rng = np.random.default_rng(first)
     start = time.perf_counter()
     rounds: list[dict[str, Any]] = []
+    earlier = _read_progress(progress, config) if progress is not None else None
+    done = len(earlier["rounds"]) if earlier else 0
+    earlier_s = float(earlier.get("wall_time_s", 0.0)) if earlier else 0.0
+    record = {"config": dataclasses.asdict(config), "seeds": list(config.seeds), "gamma": gamma, "rounds": rounds}
+
+    def finish_round() -> None:
+        if progress is not None:
+            _save_round(progress, model.policy, record, rng, earlier_s + time.perf_counter() - start)
 
     tic = time.perf_counter()
+    if log and done:
+        log(f"pretrain: resuming after {done} finished round(s) in {progress}; playing their episodes again")
     if log:
         log(f"pretrain: collecting {config.episodes} {config.demonstrator} episodes in the {mode} mode")
     data = collect_demonstrations(demonstrator, scenarios, mode, config.episodes, first, gamma,
@@ -459,28 +534,42 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
     data = Demonstrations(*(x[~held_out][-config.max_samples:]
                             for x in (data.observations, data.actions, data.returns, data.episode)))
     collected = time.perf_counter() - tic
-    tic = time.perf_counter()
-    with _torch_threads(config.workers):
-        stats = fit_policy(model.policy, data, config.epochs, config.batch_size, config.learning_rate,
-                           config.value_coef, rng, validation)
-    rounds.append({"round": 0, "episodes": config.episodes, "evacuated_pct": round(demo_score, 2),
-                   "samples": len(data), "validation_samples": len(validation), "collect_s": round(collected, 1),
-                   "fit_s": round(time.perf_counter() - tic, 1), **{k: round(v, 4) for k, v in stats.items()}})
-    if log:
-        log(f"pretrain round 0: {len(data)} pairs from {config.episodes} {config.demonstrator} episodes "
-            f"({demo_score:.1f} % evacuated, {collected:.0f} s), fit {rounds[-1]['fit_s']:.0f} s, "
-            f"accuracy {stats['accuracy']:.3f}, held-out {stats['val_accuracy']:.3f}")
+    if done:
+        rounds.append(earlier["rounds"][0])
+    else:
+        tic = time.perf_counter()
+        with _torch_threads(config.workers):
+            stats = fit_policy(model.policy, data, config.epochs, config.batch_size, config.learning_rate,
+                               config.value_coef, rng, validation)
+        rounds.append({"round": 0, "episodes": config.episodes, "evacuated_pct": round(demo_score, 2),
+                       "samples": len(data), "validation_samples": len(validation),
+                       "collect_s": round(collected, 1), "fit_s": round(time.perf_counter() - tic, 1),
+                       **{k: round(v, 4) for k, v in stats.items()}})
+        finish_round()
+        if log:
+            log(f"pretrain round 0: {len(data)} pairs from {config.episodes} {config.demonstrator} episodes "
+                f"({demo_score:.1f} % evacuated, {collected:.0f} s), fit {rounds[-1]['fit_s']:.0f} s, "
+                f"accuracy {stats['accuracy']:.3f}, held-out {stats['val_accuracy']:.3f}")
     next_episode = config.episodes
     dagger_epochs = config.epochs if config.dagger_epochs is None else config.dagger_epochs
     for r in range(1, config.dagger_rounds + 1):
         beta = 0.5 ** r
         tic = time.perf_counter()
+        if r <= done:  # the learner that played this round: the weights fitted in the round before
+            _load_round(progress, model.policy, r - 1)
         more = collect_demonstrations(demonstrator, scenarios, mode, config.dagger_episodes, first + next_episode,
                                       gamma, learner=PolicySampler(model.policy), beta=beta,
                                       first_episode=next_episode, workers=config.workers)
         next_episode += config.dagger_episodes
         data = data.join(more, config.max_samples)
         collected = time.perf_counter() - tic
+        if r < done:
+            rounds.append(earlier["rounds"][r])
+            if log:
+                log(f"pretrain DAgger round {r}: played again ({len(data)} pairs, {collected:.0f} s)")
+            continue
+        if r == done:  # the first round to fit: the generator as the last finished fit left it
+            rng.bit_generator.state = earlier["rng"]
         tic = time.perf_counter()
         with _torch_threads(config.workers):
             before = accuracy_of(model.policy, more)
@@ -490,9 +579,12 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
                        "evacuated_pct": round(float(np.mean(more.evacuated_pct)), 2), "samples": len(data),
                        "accuracy_on_new_before_fit": round(before, 4), "collect_s": round(collected, 1),
                        "fit_s": round(time.perf_counter() - tic, 1), **{k: round(v, 4) for k, v in stats.items()}})
+        finish_round()
         if log:
             log(f"pretrain DAgger round {r} (beta {beta:.2f}): {len(data)} pairs ({collected:.0f} s), "
                 f"fit {rounds[-1]['fit_s']:.0f} s, accuracy on new states {before:.3f} before the fit, "
                 f"held-out {stats['val_accuracy']:.3f}")
-    return {"config": dataclasses.asdict(config), "seeds": list(config.seeds), "gamma": gamma, "rounds": rounds,
-            "wall_time_s": round(time.perf_counter() - start, 1)}
+    if done > config.dagger_rounds:  # every round had been fitted: the weights of the last one
+        _load_round(progress, model.policy, config.dagger_rounds)
+    return {**record, "wall_time_s": round(earlier_s + time.perf_counter() - start, 1),
+            **({"resumed_after_rounds": done} if done else {})}

@@ -161,13 +161,13 @@ def checkpoint_algorithm(checkpoint: Path) -> str | None:
     return None
 
 
-def check_resumable(values: dict[str, Any], paths: RunPaths, checkpoint: Path, where: str = "") -> None:
+def check_resumable(values: dict[str, Any], paths: RunPaths, checkpoint: Path | None, where: str = "") -> None:
     """Refuse to resume a run whose algorithm, policy or mode the recipe has changed since.
 
     Args:
         values: The recipe's current :data:`MANIFEST_KEYS` values.
         paths: The run's paths (``run.json`` is read if present).
-        checkpoint: The checkpoint to resume from (its algorithm is read from it).
+        checkpoint: The checkpoint to resume from (its algorithm is read from it), None before the first.
         where: Prefix of the message (``"FILE: "``).
 
     Raises:
@@ -179,7 +179,7 @@ def check_resumable(values: dict[str, Any], paths: RunPaths, checkpoint: Path, w
             recorded = json.loads(paths.manifest.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             recorded = {}
-    saved_by = checkpoint_algorithm(checkpoint)
+    saved_by = checkpoint_algorithm(checkpoint) if checkpoint is not None else None
     if saved_by is not None:
         recorded["algorithm"] = saved_by
     for key in MANIFEST_KEYS:

@@ -33,7 +33,11 @@ counter, hence the learning-rate and exploration schedules (which SB3
 computes from ``num_timesteps / total``), and the replay buffer are as they
 were. The env copies restart fresh episodes, seeded with ``seed +
 num_timesteps`` (and the global generators likewise), so a resumed run is
-reproducible but not bitwise equal to an uninterrupted one.
+reproducible but not bitwise equal to an uninterrupted one. Stopped during
+its ``[pretrain]`` cloning (before any checkpoint), a run keeps the rounds it
+finished in its folder, and ``resume=True`` goes on with the cloning from the
+last of them (:mod:`evac2d.training.imitation`: the same clone, bit for bit,
+as without the stop), then RL.
 
 No ``VecNormalize`` is used (the paper's observation is a small-integer
 grid), so a checkpoint is just the zip.
@@ -274,11 +278,12 @@ def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
                          "--overwrite moves it aside and starts again")
     source_tree = recipe_source_state(recipe, own_outputs=(paths.policy, paths.card, paths.run))
     earlier = False if resume else check_fresh_run(paths, overwrite)
+    cloning = resume and _cloning_to_continue(recipe, paths)  # stopped before RL began: clone on
     if recipe.torch_threads:
         torch.set_num_threads(recipe.torch_threads)
     env = build_env(recipe)
     try:
-        model, resumed_from = _load_or_build(recipe, paths, env, resume, verbose)
+        model, resumed_from = _load_or_build(recipe, paths, env, resume and not cloning, verbose)
     except BaseException:
         env.close()
         raise
@@ -287,12 +292,25 @@ def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
         if moved is not None:
             print(f"moved the earlier run {paths.run} to {moved}")
     try:
-        return _train(recipe, paths, env, model, resumed_from, resume, callbacks, progress_bar, source_tree)
+        return _train(recipe, paths, env, model, resumed_from, resume and not cloning, callbacks, progress_bar,
+                      source_tree)
     except BaseException:
         if not resume:
             remove_failed_run(paths)
         env.close()
         raise
+
+
+def _cloning_to_continue(recipe: TrainingRecipe, paths: RunPaths) -> bool:
+    """Whether a resumed run goes on with its cloning: ``[pretrain]``, no checkpoint yet, a finished round kept."""
+    from evac2d.training.imitation import finished_rounds
+
+    if recipe.pretrain is None or (paths.checkpoints.is_dir() and latest_checkpoint(paths.checkpoints)):
+        return False
+    if finished_rounds(paths.run) == 0:
+        return False
+    check_resumable({key: getattr(recipe, key) for key in MANIFEST_KEYS}, paths, None, _where(recipe))
+    return True
 
 
 def _load_or_build(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, resume: bool,
@@ -362,7 +380,15 @@ def _train(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, model: 
                                "recipe": str(recipe.source) if recipe.source else None})
     run_start = time.perf_counter()
     init_record = init_policy_record(recipe)  # before learning: the run may write over that file
-    pretrain_stats = _pretrain(recipe, paths, model, resume)
+    try:
+        with terminate_as_interrupt():
+            pretrain_stats = _pretrain(recipe, paths, model, resume)
+    except KeyboardInterrupt:  # the finished rounds are kept in the run folder
+        from evac2d.training.imitation import finished_rounds
+
+        print(f"interrupted during the cloning, {finished_rounds(paths.run)} round(s) of it finished and kept in "
+              f"{paths.run}; continue with evac2d train {recipe.source or 'RECIPE'} --resume")
+        return TrainingResult(model, paths, int(model.num_timesteps), True, None, None)
     _set_anchor(model, paths, resume)
     model.set_logger(_make_logger(paths))
 
@@ -440,7 +466,7 @@ def _pretrain(recipe: TrainingRecipe, paths: RunPaths, model: BaseAlgorithm, res
         return json.loads(stats_file.read_text(encoding="utf-8")) if stats_file.is_file() else None
     from evac2d.training.imitation import pretrain
 
-    stats = pretrain(model, recipe.pretrain, recipe.training_scenarios, recipe.mode)
+    stats = pretrain(model, recipe.pretrain, recipe.training_scenarios, recipe.mode, progress=paths.run)
     with atomic_output(paths.run / "pretrained.zip") as tmp:
         model.save(str(tmp))
     stats["policy"] = str(paths.run / "pretrained.zip")

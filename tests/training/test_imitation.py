@@ -225,3 +225,87 @@ def test_training_with_pretrain_writes_the_cloned_policy_and_card(tmp_path: Path
     assert card["total_wall_time_s"] >= card["wall_time_s"]
     assert card["recipe"]["pretrain"]["seed"] == card["pretrain"]["seeds"][0]
     assert result.steps >= 600
+
+
+def _cloning(tmp_path: Path, name: str, scenario: ScenarioConfig, config: PretrainConfig,
+             monkeypatch: pytest.MonkeyPatch, stop_at_fit: int | None = None) -> tuple[PPO, dict]:
+    """A cloning with its progress in ``tmp_path / name``; with ``stop_at_fit``, Ctrl-C at that fit (0 first)."""
+    folder = tmp_path / name
+    folder.mkdir(exist_ok=True)
+    fits = []
+
+    def fit(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        if len(fits) == stop_at_fit:
+            raise KeyboardInterrupt
+        fits.append(1)
+        return fit_policy(*args, **kwargs)
+
+    monkeypatch.setattr(imitation, "fit_policy", fit)
+    model = _small_ppo(scenario)
+    try:
+        card = imitation.pretrain(model, config, [scenario], "grid", log=None, progress=folder)
+    finally:
+        monkeypatch.setattr(imitation, "fit_policy", fit_policy)
+        model.get_env().close()
+    return model, card
+
+
+@pytest.mark.parametrize("stop_at_fit", [1, 2, None])
+def test_a_stopped_cloning_resumes_to_the_same_weights(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                       stop_at_fit: int | None) -> None:
+    # stopped in the first or second DAgger fit, or after the last fit (before the run saved the clone)
+    scenario = ScenarioConfig.from_dict({**LOCAL, "n_robots": 2, "max_cycles": 40})
+    config = PretrainConfig(demonstrator="shepherd", episodes=3, epochs=2, dagger_rounds=2, dagger_episodes=2,
+                            seed=0)
+    whole, card = _cloning(tmp_path, "whole", scenario, config, monkeypatch)
+    if stop_at_fit is None:
+        _cloning(tmp_path, "stopped", scenario, config, monkeypatch)
+    else:
+        with pytest.raises(KeyboardInterrupt):
+            _cloning(tmp_path, "stopped", scenario, config, monkeypatch, stop_at_fit=stop_at_fit)
+    finished = 3 if stop_at_fit is None else stop_at_fit
+    assert imitation.finished_rounds(tmp_path / "stopped") == finished
+    resumed, resumed_card = _cloning(tmp_path, "stopped", scenario, config, monkeypatch)
+    for name, tensor in whole.policy.state_dict().items():
+        assert torch.equal(tensor, resumed.policy.state_dict()[name]), name
+    assert resumed_card["resumed_after_rounds"] == finished
+    assert [r["samples"] for r in resumed_card["rounds"]] == [r["samples"] for r in card["rounds"]]
+    assert [r["loss"] for r in resumed_card["rounds"]] == [r["loss"] for r in card["rounds"]]
+
+
+def test_a_cloning_resumed_with_another_pretrain_table_is_refused(tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    scenario = ScenarioConfig.from_dict({**LOCAL, "n_robots": 1, "max_cycles": 40})
+    config = PretrainConfig(demonstrator="guide", episodes=2, epochs=1, dagger_rounds=1, dagger_episodes=1, seed=0)
+    with pytest.raises(KeyboardInterrupt):
+        _cloning(tmp_path, "run", scenario, config, monkeypatch, stop_at_fit=1)
+    other = PretrainConfig(demonstrator="guide", episodes=2, epochs=3, dagger_rounds=1, dagger_episodes=1, seed=0)
+    with pytest.raises(ConfigError, match=r"cannot resume the cloning in .*run: it was made with \[pretrain\] "
+                                          r"epochs = 1, the recipe now says 3; put it back, or start again"):
+        _cloning(tmp_path, "run", scenario, other, monkeypatch)
+
+
+def test_training_interrupted_while_cloning_keeps_the_rounds_and_resumes(tmp_path: Path,
+                                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    path = _recipe(tmp_path, "grid", pretrain='[pretrain]\ndemonstrator = "guide"\nepisodes = 2\nepochs = 2\n'
+                                              'dagger_rounds = 2\ndagger_episodes = 1\n')
+    calls = []
+
+    def fit(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # Ctrl-C (SIGTERM too: terminate_as_interrupt) during the second fit
+        return fit_policy(*args, **kwargs)
+
+    monkeypatch.setattr(imitation, "fit_policy", fit)
+    stopped = run_training(path, progress_bar=False)
+    run = tmp_path / "bc_grid.run"
+    assert stopped.interrupted and stopped.card is None
+    assert (run / "pretrain_round_0.pt").is_file() and imitation.finished_rounds(run) == 1
+    assert not (tmp_path / "bc_grid.zip").exists()
+    monkeypatch.setattr(imitation, "fit_policy", fit_policy)
+    result = run_training(path, resume=True, progress_bar=False)
+    card = json.loads((tmp_path / "bc_grid.json").read_text())
+    assert card["pretrain"]["resumed_after_rounds"] == 1
+    assert [r["round"] for r in card["pretrain"]["rounds"]] == [0, 1, 2]
+    assert result.steps >= 600 and (run / "pretrained.zip").is_file()
