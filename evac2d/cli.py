@@ -788,7 +788,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         for recipe in args.recipes:
             result = run_training(recipe, resume=args.resume, overwrite=args.overwrite, address=args.address)
             if result.interrupted:
-                return 130  # the run saved a checkpoint; the recipes after it are not started
+                return 130  # the run kept a checkpoint (or its cloning rounds); the recipes after it are not started
         return 0
     _require_ray("--ray")
     from evac2d.training.ray_sweeps import run_rows_on_ray

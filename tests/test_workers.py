@@ -14,15 +14,12 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 PARENT = textwrap.dedent("""
-    import os, sys, time
-    from concurrent.futures import ProcessPoolExecutor
-    import multiprocessing
+    import os, time
     from evac2d.workers import process_pool
 
     if __name__ == "__main__":
-        watched = sys.argv[1] == "watched"
-        pool = process_pool(2) if watched else ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"))
-        pids = sorted({pool.submit(os.getpid).result() for _ in range(4)})
+        pool = process_pool(2)
+        pids = sorted({pool.submit(os.getpid).result() for _ in range(4)})  # the workers started so far
         pool.submit(time.sleep, 120)          # a worker busy for two minutes when the parent dies
         print(" ".join(map(str, pids)), flush=True)
         os.kill(os.getpid(), 9)               # SIGKILL: no cleanup of any kind
@@ -38,13 +35,13 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-def _workers_after_parent_killed(kind: str, tmp_path: Path, wait_s: float) -> tuple[list[int], list[int]]:
+def _workers_after_parent_killed(tmp_path: Path, wait_s: float) -> tuple[list[int], list[int]]:
     """Worker pids of a parent killed with SIGKILL, and those still alive within ``wait_s`` seconds."""
     script = tmp_path / "parent.py"
     script.write_text(PARENT, encoding="utf-8")
     out = tmp_path / "pids.txt"
     with out.open("w") as stdout:  # a file, not a pipe: workers left behind would hold a pipe open
-        result = subprocess.run([sys.executable, str(script), kind], stdout=stdout, stderr=subprocess.DEVNULL,
+        result = subprocess.run([sys.executable, str(script)], stdout=stdout, stderr=subprocess.DEVNULL,
                                 cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=120)
     assert result.returncode == -9
     pids = [int(p) for p in out.read_text().split()]
@@ -57,16 +54,8 @@ def _workers_after_parent_killed(kind: str, tmp_path: Path, wait_s: float) -> tu
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads process states from /proc")
 def test_workers_of_a_killed_parent_exit(tmp_path: Path) -> None:
-    pids, left = _workers_after_parent_killed("watched", tmp_path, wait_s=30.0)  # its watchdog looks every 0.5 s
+    # (without the watchdog, a plain ProcessPoolExecutor's busy worker lives on for the two minutes of its job)
+    pids, left = _workers_after_parent_killed(tmp_path, wait_s=30.0)  # its watchdog looks every 0.5 s
+    for pid in left:
+        os.kill(pid, 9)
     assert left == [], f"workers {left} of {pids} outlived their parent"
-
-
-@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads process states from /proc")
-def test_a_plain_pool_leaves_its_workers_behind(tmp_path: Path) -> None:
-    # the failure the watchdog exists for: without it the busy worker outlives the parent
-    pids, left = _workers_after_parent_killed("plain", tmp_path, wait_s=3.0)
-    try:
-        assert left, "a plain ProcessPoolExecutor's workers ended with the parent: the watchdog may not be needed"
-    finally:
-        for pid in left:
-            os.kill(pid, 9)

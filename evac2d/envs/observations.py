@@ -375,21 +375,22 @@ def all_pairs_moves(walls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 RELATIVE_SPAN = 7.0
-"""Moves from the observer's cell at which a ``relative_distances`` plane reaches 0 or 1 (the window's half side)."""
+"""Moves from the observer's cell at which a ``relative_distances`` plane reaches 0 or 1 (half the default window)."""
 
 
-def relative_plane(plane: np.ndarray, centre: int, moves_per_unit: float) -> None:
+def relative_plane(plane: np.ndarray, centre: int, moves_per_unit: float, far: np.ndarray | None = None) -> None:
     """Rewrite a distance plane in place as read from ``plane[centre, centre]`` (``relative_distances``).
 
     Args:
-        plane: A window of a distance plane, 1 where it is at its far end.
+        plane: A window of a distance plane.
         centre: Index of the observer's row and column in the window.
         moves_per_unit: Moves that make 1 in ``plane`` (the plane's scale).
+        far: Where the plane stays 1 (walls, outside the map, out of reach); default: where it is 1.
     """
+    far = plane >= 1.0 if far is None else far
+    if far[centre, centre]:
+        return  # nothing to walk to from here: the plane stays as it is
     here = float(plane[centre, centre])
-    if here >= 1.0:
-        return  # nothing to walk to: the plane stays 1
-    far = plane >= 1.0
     np.multiply(plane - here, moves_per_unit / (2.0 * RELATIVE_SPAN), out=plane)
     plane += 0.5
     np.clip(plane, 0.0, 1.0, out=plane)
@@ -461,6 +462,7 @@ class LocalObserver:
         self._padded_codes = np.zeros((0, 0), dtype=np.uint8)
         self._best_exit = np.zeros((0, 0), dtype=np.int64)
         self._scale = 1.0
+        self._no_exit_path = np.ones((0, 0), dtype=bool)
         self._needy_key: bytes | None = None
         self._needy_plane = np.ones((0, 0), dtype=np.float32)
         self._view_plane = np.zeros((0, 0), dtype=np.float32)
@@ -482,7 +484,10 @@ class LocalObserver:
         self._best_exit = exit_view(grid_map, self.engine.config.vision).best_exit
         self._view_plane = np.zeros((rows + 2 * h, cols + 2 * h), dtype=np.float32)
         self._view_plane[h:h + rows, h:h + cols] = self._best_exit >= 0
-        self._scale = distance_scale(exit_distance_field(grid_map))
+        exit_field = exit_distance_field(grid_map)
+        self._scale = distance_scale(exit_field)
+        self._no_exit_path = np.ones((rows + 2 * h, cols + 2 * h), dtype=bool)  # walls, outside, out of reach
+        self._no_exit_path[h:h + rows, h:h + cols] = exit_field < 0
         self._needy_key = None
         self._needy_plane = np.ones((rows + 2 * h, cols + 2 * h), dtype=np.float32)
         self._claims_key = None
@@ -695,7 +700,7 @@ class LocalObserver:
             g[2] = int(needy.sum()) / n_humans
             g[3] = int(following.sum()) / n_humans
         if self.relative:
-            relative_plane(planes[4], h, self._scale)
+            relative_plane(planes[4], h, self._scale, far=self._no_exit_path[r0:r0 + w, c0:c0 + w])
             relative_plane(planes[5], h, 2.0 * self._scale)
             if self.claim:
                 relative_plane(planes[-1], h, 2.0 * self._scale)

@@ -307,7 +307,11 @@ def _collect_in_processes(demonstrator: Any, scenarios: Sequence[ScenarioConfig]
     jobs = [(demonstrator, scenarios, mode, hi - lo, seed + lo, gamma, learner, beta, first_episode + lo)
             for lo, hi in zip(bounds, bounds[1:])]
     with process_pool(workers) as pool:
-        parts = list(pool.map(_collect_block, jobs))
+        try:
+            parts = list(pool.map(_collect_block, jobs))
+        except BaseException:  # Ctrl-C or SIGTERM: the blocks not begun are dropped, not played
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
     return Demonstrations.concatenate(parts)
 
 
@@ -437,36 +441,48 @@ def _save_round(progress: Path, policy: Any, record: dict[str, Any], rng: np.ran
     import torch
 
     from evac2d.atomic import atomic_output
+    from evac2d.training.card import json_safe
 
     r = record["rounds"][-1]["round"]
     with atomic_output(progress / f"pretrain_round_{r}.pt") as tmp:
         torch.save(policy.state_dict(), tmp)
+    state = {**record, "rng": rng.bit_generator.state, "wall_time_s": round(seconds, 1)}
     with atomic_output(progress / PROGRESS_FILE) as tmp:
-        tmp.write_text(json.dumps({**record, "rng": rng.bit_generator.state, "wall_time_s": round(seconds, 1)})
-                       + "\n", encoding="utf-8")
+        tmp.write_text(json.dumps(json_safe(state), allow_nan=False) + "\n", encoding="utf-8")
 
 
 def _load_round(progress: Path, policy: Any, r: int) -> None:
-    """Set ``policy``'s weights to those fitted in round ``r``."""
+    """Set ``policy``'s weights to those fitted in round ``r``.
+
+    Raises:
+        ConfigError: The file is missing or holds another network (one line naming it).
+    """
     import torch
 
-    policy.load_state_dict(torch.load(progress / f"pretrain_round_{r}.pt", map_location="cpu"))
+    path = progress / f"pretrain_round_{r}.pt"
+    try:
+        policy.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+    except (OSError, RuntimeError, KeyError, ValueError) as error:
+        first = (str(error).strip().splitlines() or [type(error).__name__])[0]
+        raise ConfigError(f"cannot resume the cloning from {path}: {first}; restore the recipe's network, or start "
+                          "again with --overwrite") from None
 
 
-def _read_progress(progress: Path, config: PretrainConfig) -> dict[str, Any] | None:
+def _read_progress(progress: Path, config: PretrainConfig, gamma: float) -> dict[str, Any] | None:
     """The finished rounds of an earlier cloning in ``progress`` (None: none).
 
     Raises:
-        ConfigError: They were made with another ``[pretrain]`` table (one line naming the key).
+        ConfigError: They were made with another ``[pretrain]`` table or discount (one line naming the key).
     """
     if finished_rounds(progress) == 0:
         return None
     record = json.loads((progress / PROGRESS_FILE).read_text(encoding="utf-8"))
-    for key, value in dataclasses.asdict(config).items():
-        earlier = record["config"].get(key)
-        if (list(earlier) if isinstance(earlier, (list, tuple)) else earlier) != (
-                list(value) if isinstance(value, (list, tuple)) else value):
-            raise ConfigError(f"cannot resume the cloning in {progress}: it was made with [pretrain] {key} = "
+    # every key counts, workers too: it sets the fits' torch threads, and so their arithmetic
+    for key, value in {**dataclasses.asdict(config), "gamma": gamma}.items():
+        earlier = record["gamma"] if key == "gamma" else record["config"].get(key)
+        if earlier != value:
+            table = "the recipe's" if key == "gamma" else "[pretrain]"
+            raise ConfigError(f"cannot resume the cloning in {progress}: it was made with {table} {key} = "
                               f"{earlier!r}, the recipe now says {value!r}; put it back, or start again with "
                               "--overwrite")
     return record
@@ -494,7 +510,7 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
 
     Raises:
         ConfigError: The model is not an actor-critic one, or ``progress`` holds
-            the rounds of another ``[pretrain]`` table.
+            the rounds of another ``[pretrain]`` table, discount or network.
     """
     from stable_baselines3 import A2C, PPO
 
@@ -511,10 +527,16 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
     rng = np.random.default_rng(first)
     start = time.perf_counter()
     rounds: list[dict[str, Any]] = []
-    earlier = _read_progress(progress, config) if progress is not None else None
+    earlier = _read_progress(progress, config, gamma) if progress is not None else None
     done = len(earlier["rounds"]) if earlier else 0
     earlier_s = float(earlier.get("wall_time_s", 0.0)) if earlier else 0.0
-    record = {"config": dataclasses.asdict(config), "seeds": list(config.seeds), "gamma": gamma, "rounds": rounds}
+    record: dict[str, Any] = {"config": dataclasses.asdict(config), "seeds": list(config.seeds), "gamma": gamma,
+                              "rounds": rounds}
+    if done > config.dagger_rounds:  # every round was fitted (stopped before the clone was saved): its weights
+        _load_round(progress, model.policy, config.dagger_rounds)
+        if log:
+            log(f"pretrain: every round of the cloning in {progress} had finished; its weights are the clone")
+        return {**record, "rounds": earlier["rounds"], "wall_time_s": earlier_s, "resumed_after_rounds": done}
 
     def finish_round() -> None:
         if progress is not None:
@@ -584,7 +606,5 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
             log(f"pretrain DAgger round {r} (beta {beta:.2f}): {len(data)} pairs ({collected:.0f} s), "
                 f"fit {rounds[-1]['fit_s']:.0f} s, accuracy on new states {before:.3f} before the fit, "
                 f"held-out {stats['val_accuracy']:.3f}")
-    if done > config.dagger_rounds:  # every round had been fitted: the weights of the last one
-        _load_round(progress, model.policy, config.dagger_rounds)
     return {**record, "wall_time_s": round(earlier_s + time.perf_counter() - start, 1),
             **({"resumed_after_rounds": done} if done else {})}

@@ -46,6 +46,7 @@ grid), so a checkpoint is just the zip.
 from __future__ import annotations
 
 import json
+import sys
 import time
 import warnings
 from collections.abc import Sequence
@@ -102,9 +103,10 @@ class TrainingResult:
         model: The trained (or interrupted) model.
         paths: The output paths.
         steps: ``num_timesteps`` at the end.
-        interrupted: True if Ctrl-C stopped the run (a checkpoint was saved, no card).
+        interrupted: True if Ctrl-C or SIGTERM stopped the run (a checkpoint was saved, or during the
+            cloning its finished rounds were kept; no card).
         card: The card's content (None when interrupted).
-        checkpoint: The last checkpoint written.
+        checkpoint: The last checkpoint written (None when the cloning was interrupted).
     """
 
     model: BaseAlgorithm
@@ -163,7 +165,8 @@ def run_training(recipe_path: str | Path, resume: bool = False, *, overwrite: bo
 
     Args:
         recipe_path: The recipe TOML file; outputs go next to it, named after it.
-        resume: Continue from the latest checkpoint in the run folder.
+        resume: Continue from the latest checkpoint in the run folder (before the first one: the cloning
+            from its last finished round).
         overwrite: Start afresh even if the run folder holds an earlier run,
             which is moved aside to ``NAME.run.old-<time>`` (see :mod:`evac2d.training.runs`).
         callbacks: Extra SB3 callbacks (e.g. for tests).
@@ -172,7 +175,7 @@ def run_training(recipe_path: str | Path, resume: bool = False, *, overwrite: bo
         address: RLlib recipes: the Ray cluster to join (None: ``RAY_ADDRESS``, else a local Ray).
 
     Raises:
-        FileNotFoundError: No recipe file, or ``resume`` without a checkpoint.
+        FileNotFoundError: No recipe file, or ``resume`` without a checkpoint or a finished cloning round.
         RunExistsError: Neither ``resume`` nor ``overwrite``, and the run folder holds an earlier run.
         ConfigError: An invalid recipe (the message names the file and key).
         ValueError: Both ``resume`` and ``overwrite``.
@@ -295,14 +298,23 @@ def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
         return _train(recipe, paths, env, model, resumed_from, resume and not cloning, callbacks, progress_bar,
                       source_tree)
     except BaseException:
-        if not resume:
+        from evac2d.training.imitation import finished_rounds
+
+        if not resume and finished_rounds(paths.run) == 0:
             remove_failed_run(paths)
+        elif not resume:  # a failure after some cloning rounds: they are kept
+            print(f"the finished cloning rounds are kept in {paths.run}; continue with evac2d train "
+                  f"{recipe.source or 'RECIPE'} --resume", file=sys.stderr)
         env.close()
         raise
 
 
 def _cloning_to_continue(recipe: TrainingRecipe, paths: RunPaths) -> bool:
-    """Whether a resumed run goes on with its cloning: ``[pretrain]``, no checkpoint yet, a finished round kept."""
+    """Whether a resumed run goes on with its cloning: ``[pretrain]``, no checkpoint yet, a finished round kept.
+
+    Raises:
+        ConfigError: The recipe's algorithm, policy or mode differ from the run's (:func:`check_resumable`).
+    """
     from evac2d.training.imitation import finished_rounds
 
     if recipe.pretrain is None or (paths.checkpoints.is_dir() and latest_checkpoint(paths.checkpoints)):
@@ -383,11 +395,14 @@ def _train(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, model: 
     try:
         with terminate_as_interrupt():
             pretrain_stats = _pretrain(recipe, paths, model, resume)
-    except KeyboardInterrupt:  # the finished rounds are kept in the run folder
+    except KeyboardInterrupt:
         from evac2d.training.imitation import finished_rounds
 
-        print(f"interrupted during the cloning, {finished_rounds(paths.run)} round(s) of it finished and kept in "
-              f"{paths.run}; continue with evac2d train {recipe.source or 'RECIPE'} --resume")
+        kept = finished_rounds(paths.run)
+        if kept == 0:
+            raise  # nothing to go on from: a fresh run's folder is removed as after any early stop
+        print(f"interrupted during the cloning; its {kept} finished round(s) are kept in {paths.run}; "
+              f"continue with evac2d train {recipe.source or 'RECIPE'} --resume")
         return TrainingResult(model, paths, int(model.num_timesteps), True, None, None)
     _set_anchor(model, paths, resume)
     model.set_logger(_make_logger(paths))
@@ -454,7 +469,10 @@ def _train(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, model: 
 
 
 def _pretrain(recipe: TrainingRecipe, paths: RunPaths, model: BaseAlgorithm, resume: bool) -> dict[str, Any] | None:
-    """Behaviour cloning of a fresh run with ``[pretrain]`` (see :mod:`evac2d.training.imitation`).
+    """Behaviour cloning of a run with ``[pretrain]`` before its RL, kept round by round in the run folder.
+
+    A run stopped during the cloning goes on from its last finished round (see
+    :mod:`evac2d.training.imitation`); one resumed from a checkpoint reads the statistics back.
 
     Writes ``NAME.run/pretrained.zip`` (the cloned policy, before any RL) and
     ``NAME.run/pretrain.json`` (the statistics, which a resumed run reads back for the card).

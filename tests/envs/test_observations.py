@@ -118,6 +118,12 @@ def test_relative_distances_read_the_planes_from_the_observer_cell():
     # a plane that is at its far end stays 1: nobody needy
     nobody = grid_engine(ROOM, robot_cells=[(1, 1)], human_cells=[(2, 2)], relative_distances=True)
     assert np.all(planes_and_globals(nobody, 0)[0][NEEDY_P] == 1.0)
+    # the farthest floor cell (5, 7), 1 in the absolute plane, is read like any other
+    farthest = grid_engine(ROOM, robot_cells=[(5, 7)], human_cells=[(1, 1)], relative_distances=True)
+    dist = planes_and_globals(farthest, 0)[0][DIST_P]
+    assert dist[2, 2] == pytest.approx(0.5) and dist[1, 1] == pytest.approx(0.5 - 1 / 14)  # (4, 6): 4 moves
+    beside = grid_engine(ROOM, robot_cells=[(4, 6)], human_cells=[(1, 1)], relative_distances=True)
+    assert planes_and_globals(beside, 0)[0][DIST_P][3, 3] == pytest.approx(0.5 + 1 / 14)  # (5, 7), not a wall
 
 
 def test_relative_distances_clip_beyond_the_span():

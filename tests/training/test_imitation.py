@@ -309,3 +309,53 @@ def test_training_interrupted_while_cloning_keeps_the_rounds_and_resumes(tmp_pat
     assert card["pretrain"]["resumed_after_rounds"] == 1
     assert [r["round"] for r in card["pretrain"]["rounds"]] == [0, 1, 2]
     assert result.steps >= 600 and (run / "pretrained.zip").is_file()
+
+
+def test_training_interrupted_in_its_first_fit_leaves_no_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = _recipe(tmp_path, "grid", pretrain='[pretrain]\ndemonstrator = "guide"\nepisodes = 2\nepochs = 1\n')
+
+    def fit(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(imitation, "fit_policy", fit)
+    with pytest.raises(KeyboardInterrupt):
+        run_training(path, progress_bar=False)
+    assert not (tmp_path / "bc_grid.run").exists()  # nothing finished: a plain run starts again
+    monkeypatch.setattr(imitation, "fit_policy", fit_policy)
+    assert run_training(path, progress_bar=False).steps >= 600
+
+
+def test_a_fresh_run_that_fails_after_a_cloning_round_keeps_it(tmp_path: Path,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    path = _recipe(tmp_path, "grid", pretrain='[pretrain]\ndemonstrator = "guide"\nepisodes = 2\nepochs = 1\n'
+                                              'dagger_rounds = 1\ndagger_episodes = 1\n')
+    calls = []
+
+    def fit(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        calls.append(1)
+        if len(calls) == 2:
+            raise MemoryError  # any failure, not only an interrupt
+        return fit_policy(*args, **kwargs)
+
+    monkeypatch.setattr(imitation, "fit_policy", fit)
+    with pytest.raises(MemoryError):
+        run_training(path, progress_bar=False)
+    assert imitation.finished_rounds(tmp_path / "bc_grid.run") == 1
+    monkeypatch.setattr(imitation, "fit_policy", fit_policy)
+    run_training(path, resume=True, progress_bar=False)
+    card = json.loads((tmp_path / "bc_grid.json").read_text())
+    assert card["pretrain"]["resumed_after_rounds"] == 1
+
+
+def test_resuming_a_cloning_of_a_changed_network_is_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    scenario = ScenarioConfig.from_dict({**LOCAL, "n_robots": 1, "max_cycles": 40})
+    config = PretrainConfig(demonstrator="guide", episodes=2, epochs=1, dagger_rounds=1, dagger_episodes=1, seed=0)
+    with pytest.raises(KeyboardInterrupt):
+        _cloning(tmp_path, "run", scenario, config, monkeypatch, stop_at_fit=1)
+    env = make_vec_env(scenario, "grid", 1, 0)
+    other = PPO("MlpPolicy", env, rollout_buffer_class=LiveSlotRolloutBuffer, device="cpu", seed=0,
+                policy_kwargs={"net_arch": [8]})
+    with pytest.raises(ConfigError, match=r"cannot resume the cloning from .*pretrain_round_0\.pt: .*restore the "
+                                          r"recipe's network, or start again with --overwrite"):
+        imitation.pretrain(other, config, [scenario], "grid", log=None, progress=tmp_path / "run")
+    env.close()
