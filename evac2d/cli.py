@@ -189,13 +189,15 @@ CARD_ONLY_FIELDS = ("claim_memory", "shepherd_claims", "relative_distances")
 
 
 def _card_settings(spec: str) -> dict[str, Any]:
-    """The :data:`CARD_ONLY_FIELDS` that are on in the card beside a policy file (``NAME.json``), if it has one."""
+    """The :data:`CARD_ONLY_FIELDS` of the card beside a policy file (``NAME.json``): on or off; {} without a card."""
     card = Path(spec).with_suffix(".json")
     try:
         scenario = json.loads(card.read_text(encoding="utf-8"))["recipe"]["scenario"]
     except (OSError, ValueError, KeyError, TypeError):
         return {}
-    return {key: True for key in CARD_ONLY_FIELDS if isinstance(scenario, dict) and scenario.get(key) is True}
+    if not isinstance(scenario, dict):
+        return {}
+    return {key: scenario.get(key) is True for key in CARD_ONLY_FIELDS}
 
 
 def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
@@ -206,8 +208,8 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
     observations are ``local`` vectors of the scenario's window runs with
     ``observation = "local"`` (and ``compass``, ``exit_view`` and ``claim`` as
     the vector's length says, ``claim_memory``, ``shepherd_claims`` and
-    ``relative_distances`` as the policy's card says
-    unless ``--set`` names it), and one trained on the ``paper_ego`` grid
+    ``relative_distances`` on or off as the policy's card says, also against
+    the scenario, unless ``--set`` names them), and one trained on the ``paper_ego`` grid
     (values up to :data:`~evac2d.envs.observations.EGO`) with
     ``"paper_ego"``; every other policy runs with the scenario as given.
     """
@@ -222,8 +224,7 @@ def _policy_and_scenario(spec: str, config: ScenarioConfig, modes: list[str],
         if layout is not None and layout.window == config.window:
             chosen = {"observation": "local", **layout._asdict()}
             named_keys = {item.partition("=")[0].strip() for item in (getattr(args, "set", None) or [])}
-            chosen.update((k, v) for k, v in _card_settings(spec).items()
-                          if k not in named_keys and (layout.claim or k == "relative_distances"))
+            chosen.update((k, v) for k, v in _card_settings(spec).items() if k not in named_keys)
         elif len(space.shape) == 2 and float(space.high.max()) == EGO:
             chosen = {"observation": "paper_ego"}
     if any(getattr(config, key) != value for key, value in chosen.items()):

@@ -191,6 +191,12 @@ def test_the_cli_reads_the_claim_rule_from_the_policy_card(tmp_path: Path, setti
         named = ScenarioConfig.from_dict({"objective": "evacuate"}, base=resolve_scenario("layout_2"))
         _, config = _policy_and_scenario(policy, named, ["grid"], argparse.Namespace(set=[f"{setting}=false"]))
         assert getattr(config, setting) is False
+    # the card wins over the scenario: a setting the policy was not trained with is turned off
+    scenario_on = ScenarioConfig.from_dict({"objective": "evacuate", "observation": "local", "exit_view": True,
+                                            "claim": True, "relative_distances": True},
+                                           base=resolve_scenario("layout_2"))
+    _, config = _policy_and_scenario(policy, scenario_on, ["grid"], argparse.Namespace(set=None))
+    assert config.relative_distances is (setting == "relative_distances")
     # without its card the policy runs with the plain deal
     (tmp_path / "evacuate_grid.json").unlink()
     _, config = _policy_and_scenario(policy, base, ["grid"], argparse.Namespace(set=None))
