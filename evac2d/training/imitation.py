@@ -49,7 +49,9 @@ shepherd and stepping the engines is pure Python, one core per process.
    resumed run plays the finished rounds' episodes again (the same seeds, and
    the learner of each round restored from its weights: the same data set,
    bit for bit), skips their fits and goes on with the next round. Playing
-   is the smaller part of a cloning (the grid recipe: about a third).
+   is the smaller part of a cloning (the grid recipe: about a third). The
+   ``[pretrain]`` table, the discount and the training scenarios (a digest,
+   :func:`scenarios_digest`) must be those of the stopped cloning.
 
 The seeds of demonstration episodes (``[seed, seed + episodes + rounds *
 dagger_episodes)``, :attr:`PretrainConfig.seeds`) are kept out of the card's
@@ -64,6 +66,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
 import json
 import math
 import time
@@ -436,7 +439,7 @@ def finished_rounds(progress: Path) -> int:
 
 
 def _save_round(progress: Path, policy: Any, record: dict[str, Any], rng: np.random.Generator,
-                seconds: float) -> None:
+                seconds: float, digest: str) -> None:
     """Write round ``rounds[-1]``'s weights, then the progress file that names it (both atomically)."""
     import torch
 
@@ -446,7 +449,8 @@ def _save_round(progress: Path, policy: Any, record: dict[str, Any], rng: np.ran
     r = record["rounds"][-1]["round"]
     with atomic_output(progress / f"pretrain_round_{r}.pt") as tmp:
         torch.save(policy.state_dict(), tmp)
-    state = {**record, "rng": rng.bit_generator.state, "wall_time_s": round(seconds, 1)}
+    state = {**record, "rng": rng.bit_generator.state, "wall_time_s": round(seconds, 1),
+             "scenarios_sha256": digest}
     with atomic_output(progress / PROGRESS_FILE) as tmp:
         tmp.write_text(json.dumps(json_safe(state), allow_nan=False) + "\n", encoding="utf-8")
 
@@ -468,15 +472,25 @@ def _load_round(progress: Path, policy: Any, r: int) -> None:
                           "again with --overwrite") from None
 
 
-def _read_progress(progress: Path, config: PretrainConfig, gamma: float) -> dict[str, Any] | None:
+def scenarios_digest(scenarios: Sequence[ScenarioConfig], mode: str) -> str:
+    """A SHA-256 of the training scenarios and the mode, which the demonstrations depend on."""
+    text = json.dumps([mode, [dataclasses.asdict(s) for s in scenarios]], default=str, sort_keys=True)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _read_progress(progress: Path, config: PretrainConfig, gamma: float, digest: str) -> dict[str, Any] | None:
     """The finished rounds of an earlier cloning in ``progress`` (None: none).
 
     Raises:
-        ConfigError: They were made with another ``[pretrain]`` table or discount (one line naming the key).
+        ConfigError: They were made with another ``[pretrain]`` table, discount or set of training
+            scenarios (one line naming what).
     """
     if finished_rounds(progress) == 0:
         return None
     record = json.loads((progress / PROGRESS_FILE).read_text(encoding="utf-8"))
+    if record.get("scenarios_sha256") != digest:
+        raise ConfigError(f"cannot resume the cloning in {progress}: the recipe's training scenarios or mode "
+                          "changed since it began; put them back, or start again with --overwrite")
     # every key counts, workers too: it sets the fits' torch threads, and so their arithmetic
     for key, value in {**dataclasses.asdict(config), "gamma": gamma}.items():
         earlier = record["gamma"] if key == "gamma" else record["config"].get(key)
@@ -510,7 +524,7 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
 
     Raises:
         ConfigError: The model is not an actor-critic one, or ``progress`` holds
-            the rounds of another ``[pretrain]`` table, discount or network.
+            the rounds of another ``[pretrain]`` table, discount, network or set of training scenarios.
     """
     from stable_baselines3 import A2C, PPO
 
@@ -527,7 +541,8 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
     rng = np.random.default_rng(first)
     start = time.perf_counter()
     rounds: list[dict[str, Any]] = []
-    earlier = _read_progress(progress, config, gamma) if progress is not None else None
+    digest = scenarios_digest(scenarios, mode)
+    earlier = _read_progress(progress, config, gamma, digest) if progress is not None else None
     done = len(earlier["rounds"]) if earlier else 0
     earlier_s = float(earlier.get("wall_time_s", 0.0)) if earlier else 0.0
     record: dict[str, Any] = {"config": dataclasses.asdict(config), "seeds": list(config.seeds), "gamma": gamma,
@@ -540,7 +555,7 @@ def pretrain(model: Any, config: PretrainConfig, scenarios: Sequence[ScenarioCon
 
     def finish_round() -> None:
         if progress is not None:
-            _save_round(progress, model.policy, record, rng, earlier_s + time.perf_counter() - start)
+            _save_round(progress, model.policy, record, rng, earlier_s + time.perf_counter() - start, digest)
 
     tic = time.perf_counter()
     if log and done:

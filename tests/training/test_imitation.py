@@ -359,3 +359,15 @@ def test_resuming_a_cloning_of_a_changed_network_is_one_line(tmp_path: Path, mon
                                           r"recipe's network, or start again with --overwrite"):
         imitation.pretrain(other, config, [scenario], "grid", log=None, progress=tmp_path / "run")
     env.close()
+
+
+def test_a_cloning_resumed_on_other_scenarios_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    scenario = ScenarioConfig.from_dict({**LOCAL, "n_robots": 1, "max_cycles": 40})
+    config = PretrainConfig(demonstrator="guide", episodes=2, epochs=1, dagger_rounds=1, dagger_episodes=1, seed=0)
+    with pytest.raises(KeyboardInterrupt):
+        _cloning(tmp_path, "run", scenario, config, monkeypatch, stop_at_fit=1)
+    other = ScenarioConfig.from_dict({**LOCAL, "n_robots": 1, "max_cycles": 40, "n_humans": 4})
+    with pytest.raises(ConfigError, match=r"cannot resume the cloning in .*run: the recipe's training scenarios or "
+                                          r"mode changed since it began; put them back, or start again"):
+        _cloning(tmp_path, "run", other, config, monkeypatch)
+    assert imitation.finished_rounds(tmp_path / "run") == 1  # the refused resume left the rounds as they were
