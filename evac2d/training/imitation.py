@@ -430,12 +430,19 @@ def _torch_threads(at_least: int) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
+def _progress_record(progress: Path) -> dict[str, Any] | None:
+    """The progress file of a cloning in ``progress`` if it holds a finished round, else None."""
+    try:
+        record = json.loads((progress / PROGRESS_FILE).read_text(encoding="utf-8"))
+        return record if record["rounds"] else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def finished_rounds(progress: Path) -> int:
     """How many rounds of a cloning its ``progress`` folder holds (0: none)."""
-    try:
-        return len(json.loads((progress / PROGRESS_FILE).read_text(encoding="utf-8"))["rounds"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return 0
+    record = _progress_record(progress)
+    return len(record["rounds"]) if record else 0
 
 
 def _save_round(progress: Path, policy: Any, record: dict[str, Any], rng: np.random.Generator,
@@ -485,9 +492,9 @@ def _read_progress(progress: Path, config: PretrainConfig, gamma: float, digest:
         ConfigError: They were made with another ``[pretrain]`` table, discount or set of training
             scenarios (one line naming what).
     """
-    if finished_rounds(progress) == 0:
+    record = _progress_record(progress)
+    if record is None:
         return None
-    record = json.loads((progress / PROGRESS_FILE).read_text(encoding="utf-8"))
     if record.get("scenarios_sha256") != digest:
         raise ConfigError(f"cannot resume the cloning in {progress}: the recipe's training scenarios or mode "
                           "changed since it began; put them back, or start again with --overwrite")

@@ -281,12 +281,13 @@ def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
                          "--overwrite moves it aside and starts again")
     source_tree = recipe_source_state(recipe, own_outputs=(paths.policy, paths.card, paths.run))
     earlier = False if resume else check_fresh_run(paths, overwrite)
-    cloning = resume and _cloning_to_continue(recipe, paths)  # stopped before RL began: clone on
+    # stopped before RL began: the cloning goes on, on a fresh model
+    from_checkpoint = resume and not _cloning_to_continue(recipe, paths)
     if recipe.torch_threads:
         torch.set_num_threads(recipe.torch_threads)
     env = build_env(recipe)
     try:
-        model, resumed_from = _load_or_build(recipe, paths, env, resume and not cloning, verbose)
+        model, resumed_from = _load_or_build(recipe, paths, env, from_checkpoint, verbose)
     except BaseException:
         env.close()
         raise
@@ -295,18 +296,24 @@ def train_recipe(recipe: TrainingRecipe, paths: RunPaths, resume: bool = False,
         if moved is not None:
             print(f"moved the earlier run {paths.run} to {moved}")
     try:
-        return _train(recipe, paths, env, model, resumed_from, resume and not cloning, callbacks, progress_bar,
+        return _train(recipe, paths, env, model, resumed_from, from_checkpoint, callbacks, progress_bar,
                       source_tree)
     except BaseException:
         from evac2d.training.imitation import finished_rounds
 
-        if not resume and finished_rounds(paths.run) == 0:
-            remove_failed_run(paths)
-        elif not resume:  # a failure after some cloning rounds: they are kept
-            print(f"the finished cloning rounds are kept in {paths.run}; continue with evac2d train "
-                  f"{recipe.source or 'RECIPE'} --resume", file=sys.stderr)
+        if not resume:
+            if finished_rounds(paths.run):  # a failure after some cloning rounds: they are kept
+                print(f"the finished cloning rounds are kept in {paths.run}; "
+                      f"continue with {_resume_command(recipe)}", file=sys.stderr)
+            else:
+                remove_failed_run(paths)
         env.close()
         raise
+
+
+def _resume_command(recipe: TrainingRecipe) -> str:
+    """The command that resumes ``recipe``'s run."""
+    return f"evac2d train {recipe.source or 'RECIPE'} --resume"
 
 
 def _cloning_to_continue(recipe: TrainingRecipe, paths: RunPaths) -> bool:
@@ -402,7 +409,7 @@ def _train(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, model: 
         if kept == 0:
             raise  # nothing to go on from: a fresh run's folder is removed as after any early stop
         print(f"interrupted during the cloning; its {kept} finished round(s) are kept in {paths.run}; "
-              f"continue with evac2d train {recipe.source or 'RECIPE'} --resume")
+              f"continue with {_resume_command(recipe)}")
         return TrainingResult(model, paths, int(model.num_timesteps), True, None, None)
     _set_anchor(model, paths, resume)
     model.set_logger(_make_logger(paths))
@@ -434,7 +441,7 @@ def _train(recipe: TrainingRecipe, paths: RunPaths, env: ParallelVecEnv, model: 
     model.logger.close()
     if interrupted:
         print(f"interrupted at {model.num_timesteps} steps; checkpoint saved to {checkpoint}; "
-              f"continue with resume=True (evac2d train {recipe.source or 'RECIPE'} --resume)")
+              f"continue with resume=True ({_resume_command(recipe)})")
         return TrainingResult(model, paths, int(model.num_timesteps), True, None, checkpoint)
     with atomic_output(paths.policy) as tmp:
         model.save(str(tmp))

@@ -227,20 +227,25 @@ def test_training_with_pretrain_writes_the_cloned_policy_and_card(tmp_path: Path
     assert result.steps >= 600
 
 
+def _fit_failing_at(fit_index: int | None, error: type[BaseException] = KeyboardInterrupt):  # noqa: ANN202
+    """A stand-in for ``fit_policy`` that raises ``error`` at fit ``fit_index`` (0 first; None: never)."""
+    fits = []
+
+    def fit(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        if len(fits) == fit_index:
+            raise error
+        fits.append(1)
+        return fit_policy(*args, **kwargs)
+
+    return fit
+
+
 def _cloning(tmp_path: Path, name: str, scenario: ScenarioConfig, config: PretrainConfig,
              monkeypatch: pytest.MonkeyPatch, stop_at_fit: int | None = None) -> tuple[PPO, dict]:
     """A cloning with its progress in ``tmp_path / name``; with ``stop_at_fit``, Ctrl-C at that fit (0 first)."""
     folder = tmp_path / name
     folder.mkdir(exist_ok=True)
-    fits = []
-
-    def fit(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
-        if len(fits) == stop_at_fit:
-            raise KeyboardInterrupt
-        fits.append(1)
-        return fit_policy(*args, **kwargs)
-
-    monkeypatch.setattr(imitation, "fit_policy", fit)
+    monkeypatch.setattr(imitation, "fit_policy", _fit_failing_at(stop_at_fit))
     model = _small_ppo(scenario)
     try:
         card = imitation.pretrain(model, config, [scenario], "grid", log=None, progress=folder)
@@ -289,15 +294,8 @@ def test_training_interrupted_while_cloning_keeps_the_rounds_and_resumes(tmp_pat
                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
     path = _recipe(tmp_path, "grid", pretrain='[pretrain]\ndemonstrator = "guide"\nepisodes = 2\nepochs = 2\n'
                                               'dagger_rounds = 2\ndagger_episodes = 1\n')
-    calls = []
-
-    def fit(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
-        calls.append(1)
-        if len(calls) == 2:
-            raise KeyboardInterrupt  # Ctrl-C (SIGTERM too: terminate_as_interrupt) during the second fit
-        return fit_policy(*args, **kwargs)
-
-    monkeypatch.setattr(imitation, "fit_policy", fit)
+    # Ctrl-C (SIGTERM too: terminate_as_interrupt) during the second fit
+    monkeypatch.setattr(imitation, "fit_policy", _fit_failing_at(1))
     stopped = run_training(path, progress_bar=False)
     run = tmp_path / "bc_grid.run"
     assert stopped.interrupted and stopped.card is None
@@ -313,11 +311,7 @@ def test_training_interrupted_while_cloning_keeps_the_rounds_and_resumes(tmp_pat
 
 def test_training_interrupted_in_its_first_fit_leaves_no_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     path = _recipe(tmp_path, "grid", pretrain='[pretrain]\ndemonstrator = "guide"\nepisodes = 2\nepochs = 1\n')
-
-    def fit(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(imitation, "fit_policy", fit)
+    monkeypatch.setattr(imitation, "fit_policy", _fit_failing_at(0))
     with pytest.raises(KeyboardInterrupt):
         run_training(path, progress_bar=False)
     assert not (tmp_path / "bc_grid.run").exists()  # nothing finished: a plain run starts again
@@ -329,15 +323,7 @@ def test_a_fresh_run_that_fails_after_a_cloning_round_keeps_it(tmp_path: Path,
                                                                monkeypatch: pytest.MonkeyPatch) -> None:
     path = _recipe(tmp_path, "grid", pretrain='[pretrain]\ndemonstrator = "guide"\nepisodes = 2\nepochs = 1\n'
                                               'dagger_rounds = 1\ndagger_episodes = 1\n')
-    calls = []
-
-    def fit(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
-        calls.append(1)
-        if len(calls) == 2:
-            raise MemoryError  # any failure, not only an interrupt
-        return fit_policy(*args, **kwargs)
-
-    monkeypatch.setattr(imitation, "fit_policy", fit)
+    monkeypatch.setattr(imitation, "fit_policy", _fit_failing_at(1, MemoryError))  # any failure, not only Ctrl-C
     with pytest.raises(MemoryError):
         run_training(path, progress_bar=False)
     assert imitation.finished_rounds(tmp_path / "bc_grid.run") == 1
